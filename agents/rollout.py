@@ -1,0 +1,70 @@
+"""Stepping a batch of brax-API environments, with fresh random resets at episode ends."""
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+from brax.envs.base import Env, State
+
+
+class Transition(NamedTuple):
+    """One batch of transitions, `[B, ...]` each."""
+
+    obs: jax.Array
+    action: jax.Array
+    reward: jax.Array
+    next_obs: jax.Array  # the true next observation, also at episode ends
+    terminal: jax.Array  # 1 where the episode ended by termination: no bootstrapping
+    done: jax.Array  # 1 where the episode ended (termination or truncation)
+
+
+def reset(env: Env, key: jax.Array, num_envs: int) -> State:
+    """`num_envs` fresh episodes: a batched State `[num_envs, ...]`."""
+    return jax.vmap(env.reset)(jax.random.split(key, num_envs))
+
+
+def _select(mask: jax.Array, new: jax.Array, old: jax.Array) -> jax.Array:
+    return jnp.where(mask.reshape(mask.shape + (1,) * (old.ndim - mask.ndim)), new, old)
+
+
+def auto_reset(env: Env, state: State, key: jax.Array) -> State:
+    """Replace finished episodes of a batched `state` by fresh random ones.
+
+    Unlike brax's AutoResetWrapper, which restores the first state it ever saw, every reset draws a
+    new initial state. `reward`, `done` and `metrics` keep the finished step's values, so the caller
+    can still read the episode's final metrics.
+    """
+    done = state.done > 0
+    fresh = reset(env, key, done.shape[0])
+    pick = lambda new, old: _select(done, new, old)  # noqa: E731
+    return state.replace(
+        pipeline_state=jax.tree.map(pick, fresh.pipeline_state, state.pipeline_state),
+        obs=jax.tree.map(pick, fresh.obs, state.obs),
+        info=jax.tree.map(pick, fresh.info, state.info),
+    )
+
+
+def step(env: Env, state: State, action: jax.Array, key: jax.Array) -> tuple[State, Transition]:
+    """Step every environment of `state` with `action: [B, A]`, record, then reset finished ones."""
+    next_state = jax.vmap(env.step)(state, action)
+    truncation = next_state.info.get("truncation", jnp.zeros_like(next_state.done))
+    transition = Transition(
+        obs=state.obs,
+        action=action,
+        reward=next_state.reward,
+        next_obs=next_state.obs,
+        terminal=next_state.done * (1.0 - truncation),
+        done=next_state.done,
+    )
+    return auto_reset(env, next_state, key), transition
+
+
+EPISODE_KEYS = ("return", "success", "steps", "jd", "cd", "oc")
+
+
+def episode_sums(state: State) -> dict[str, jax.Array]:
+    """Sums over the episodes that ended at this step of their final metrics, and their count."""
+    done = state.done
+    sums = {k: jnp.sum(done * state.metrics[k]) for k in EPISODE_KEYS if k in state.metrics}
+    sums["episodes"] = jnp.sum(done)
+    return sums

@@ -1,0 +1,3 @@
+# Soft Actor-Critic (agents/sac.py); every key of SACConfig can be overridden as algo.<key>=...
+defaults:
+  - _sac_defaults

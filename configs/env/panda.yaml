@@ -1,0 +1,3 @@
+# Panda reach (envs/panda/reach.py); every key of ReachConfig can be overridden as env.<key>=...
+defaults:
+  - _panda_defaults

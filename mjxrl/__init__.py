@@ -1,0 +1,12 @@
+"""mjxrl: massively parallel robot learning and planning on MuJoCo MJX and JAX."""
+
+import importlib.util
+import os
+
+# XLA's CPU fusion emitters compile MJX's kinematics into kernels that run three orders of
+# magnitude slower than the classic emitters (1.7 s against 1 ms for 64 Panda arms with jax 0.10).
+# Where no GPU plugin is installed, JAX runs on the CPU: use the classic emitters there.
+_CPU_FLAG = "--xla_cpu_use_fusion_emitters=false"
+if not any(importlib.util.find_spec(p) for p in ("jax_cuda12_plugin", "jax_cuda13_plugin", "jax_rocm7_plugin")):
+    if _CPU_FLAG.split("=")[0] not in os.environ.get("XLA_FLAGS", ""):
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _CPU_FLAG).strip()

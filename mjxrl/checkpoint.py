@@ -1,0 +1,50 @@
+"""Orbax checkpoints of the full training state, with fallback past unreadable ones."""
+
+import logging
+from pathlib import Path
+from typing import Any
+
+import orbax.checkpoint as ocp
+
+log = logging.getLogger(__name__)
+
+
+class Checkpointer:
+    """Saves `(state, meta)` at a step; restores the newest readable checkpoint.
+
+    `state` is any pytree of arrays (an agent's whole training state: parameters, targets, optimiser
+    states, normaliser, replay buffer, environment states, RNG keys, counters); `meta` is JSON (the
+    resolved config, the chunk index, wall time). Saving is asynchronous; orbax commits a
+    checkpoint only once it is complete, so a crash mid-save leaves the previous ones intact.
+    """
+
+    def __init__(self, directory: Path, keep: int = 2):
+        options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=True)
+        self.directory = Path(directory).absolute()
+        self._manager = ocp.CheckpointManager(self.directory, options=options, item_names=("state", "meta"))
+
+    def save(self, step: int, state: Any, meta: dict) -> None:
+        args = ocp.args.Composite(state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(meta))
+        self._manager.save(step, args=args)
+
+    def steps(self) -> list[int]:
+        return sorted(self._manager.all_steps())
+
+    def restore(self, template: Any) -> tuple[Any, dict, int] | None:
+        """(state, meta, step) of the newest checkpoint that reads back, or None if there is none.
+
+        `template` is a pytree of arrays or `jax.ShapeDtypeStruct`s shaped like the saved state.
+        """
+        for step in reversed(self.steps()):
+            args = ocp.args.Composite(state=ocp.args.StandardRestore(template), meta=ocp.args.JsonRestore())
+            try:
+                restored = self._manager.restore(step, args=args)
+            except Exception as e:  # a partial or corrupt checkpoint: fall back to the previous one
+                log.warning("checkpoint %d in %s is unreadable (%s); trying an older one", step, self.directory, e)
+                continue
+            return restored.state, restored.meta, step
+        return None
+
+    def close(self) -> None:
+        self._manager.wait_until_finished()
+        self._manager.close()

@@ -1,0 +1,183 @@
+"""From the command line to typed, frozen configs.
+
+Hydra composes `configs/` with the command line's overrides; the defaults of every environment and
+algorithm live in their config dataclasses (registered as hydra schemas here, so the yaml files only
+override). Anything unknown or invalid becomes a `ConfigError` whose message names what was wrong
+and what is allowed.
+"""
+
+import dataclasses
+import types
+import typing
+from pathlib import Path
+from typing import Any
+
+from hydra import compose, initialize_config_dir
+from hydra.core.config_store import ConfigStore
+from hydra.errors import HydraException
+from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
+
+from agents.networks import NETWORKS
+from mjxrl.registry import ALGOS, ENVS, Registry, UnknownName
+
+CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
+GROUPS: dict[str, Registry] = {"env": ENVS, "algo": ALGOS}
+
+
+class ConfigError(ValueError):
+    """A configuration a user must change; the message is one line."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    """Options of the run itself (top-level keys)."""
+
+    seed: int = 0
+    eval_seed: int = 1_000_003  # fixed, so evaluations of different runs see the same episodes
+    eval_episodes: int = 256
+    network: str = "default"  # default | thesis (2 x 100 tanh units, as the thesis trained)
+    checkpoint_every: int = 5  # chunks between checkpoints (the last chunk is always saved)
+    keep_checkpoints: int = 2
+
+    def __post_init__(self):
+        if self.network not in NETWORKS:
+            raise ValueError(f"network must be one of {', '.join(NETWORKS)}, got {self.network!r}")
+        for name in ("eval_episodes", "checkpoint_every", "keep_checkpoints"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    run: RunConfig
+    env_name: str
+    env: Any  # the env's config dataclass
+    algo_name: str
+    algo: Any  # the algorithm's config dataclass
+    run_dir: Path
+
+    def to_dict(self) -> dict:
+        """The resolved configuration, as written into the run directory."""
+        return {
+            **dataclasses.asdict(self.run),
+            "env": {"name": self.env_name, **dataclasses.asdict(self.env)},
+            "algo": {"name": self.algo_name, **dataclasses.asdict(self.algo)},
+            "run_dir": str(self.run_dir),
+        }
+
+
+def _register_schemas() -> None:
+    store = ConfigStore.instance()
+    for group, registry in GROUPS.items():
+        for name in registry.names():
+            defaults = dataclasses.asdict(registry.get(name).config())
+            store.store(group=group, name=f"_{name}_defaults", node={"name": name, **defaults})
+
+
+def _field_names(cls: type) -> list[str]:
+    return [f.name for f in dataclasses.fields(cls)]
+
+
+def _check_overrides(overrides: list[str]) -> None:
+    """Reject unknown groups, group choices and keys before hydra sees them."""
+    choice = {group: None for group in GROUPS}
+    parsed = []
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(f"override '{item}' is not of the form key=value")
+        key, value = item.split("=", 1)
+        key = key.lstrip("+~")
+        parsed.append((key, value))
+        if key in GROUPS:
+            try:
+                GROUPS[key].get(value)
+            except UnknownName as e:
+                raise ConfigError(str(e)) from None
+            choice[key] = value
+    defaults = OmegaConf.load(CONFIG_DIR / "config.yaml").get("defaults", [])
+    for entry in defaults:
+        if isinstance(entry, DictConfig | dict):
+            for group, name in dict(entry).items():
+                if group in choice and choice[group] is None:
+                    choice[group] = name
+    top = _field_names(RunConfig)
+    for key, _ in parsed:
+        head, _, rest = key.partition(".")
+        if key in GROUPS or head == "hydra":
+            continue
+        if head in GROUPS:
+            allowed = _field_names(GROUPS[head].get(choice[head]).config)
+            if rest not in allowed:
+                raise ConfigError(f"unknown config key '{key}'; {head} '{choice[head]}' has: {', '.join(allowed)}")
+        elif key not in top:
+            groups = ", ".join(f"{g} ({'|'.join(r.names())})" for g, r in GROUPS.items())
+            raise ConfigError(f"unknown config key '{key}'; top-level keys: {', '.join(top)}; groups: {groups}")
+
+
+def _coerce(value: Any, annotation: Any, key: str) -> Any:
+    """`value` as the type `annotation` of a config field, or a ConfigError."""
+    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
+        options = typing.get_args(annotation)
+        if value is None and type(None) in options:
+            return None
+        annotation = next(a for a in options if a is not type(None))
+    if annotation is bool:
+        if isinstance(value, bool):
+            return value
+        raise ConfigError(f"{key} must be true or false, got {value!r}")
+    if annotation is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        raise ConfigError(f"{key} must be an integer, got {value!r}")
+    if annotation is float:
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            return float(value)
+        raise ConfigError(f"{key} must be a number, got {value!r}")
+    if annotation is str:
+        if isinstance(value, str):
+            return value
+        raise ConfigError(f"{key} must be a string, got {value!r}")
+    return value
+
+
+def build(cls: type, values: dict, prefix: str = "") -> Any:
+    """An instance of the frozen dataclass `cls` from `values`, checked key by key."""
+    hints = typing.get_type_hints(cls)
+    allowed = _field_names(cls)
+    unknown = sorted(set(values) - set(allowed))
+    if unknown:
+        raise ConfigError(f"unknown config key '{prefix}{unknown[0]}'; allowed: {', '.join(allowed)}")
+    kwargs = {k: _coerce(v, hints[k], prefix + k) for k, v in values.items()}
+    try:
+        return cls(**kwargs)
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+
+
+def load(overrides: list[str]) -> Config:
+    """Compose `configs/` with command-line `overrides` into a checked Config."""
+    if not CONFIG_DIR.is_dir():
+        raise ConfigError(f"config directory {CONFIG_DIR} is missing; install with `pip install -e .`")
+    _check_overrides(overrides)
+    _register_schemas()
+    try:
+        with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base=None):
+            cfg = compose("config", overrides=overrides, return_hydra_config=True)
+        run_dir = Path(cfg.hydra.run.dir)
+        values = {k: OmegaConf.select(cfg, k) for k in cfg if k != "hydra"}
+        values = {
+            k: OmegaConf.to_container(v, resolve=True) if isinstance(v, DictConfig) else v for k, v in values.items()
+        }
+    except (HydraException, OmegaConfBaseException) as e:
+        raise ConfigError(str(e).strip().splitlines()[0]) from None
+    env_values, algo_values = values.pop("env"), values.pop("algo")
+    env_name, algo_name = env_values.pop("name"), algo_values.pop("name")
+    return Config(
+        run=build(RunConfig, values),
+        env_name=env_name,
+        env=build(ENVS.get(env_name).config, env_values, "env."),
+        algo_name=algo_name,
+        algo=build(ALGOS.get(algo_name).config, algo_values, "algo."),
+        run_dir=run_dir,
+    )

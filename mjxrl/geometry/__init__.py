@@ -1,0 +1,1 @@
+"""Kinematics and collision geometry shared by the environments and the planners."""

@@ -1,0 +1,44 @@
+"""Path metrics of the Panda thesis (panda-arm-rl-vs-planners-thesis, section 2.1).
+
+For a path p of joint vectors theta_1..theta_m with gripper positions g_i and gripper quaternions q_i:
+  JD(p) = sum_i ||theta_i - theta_{i+1}||      (rad)
+  CD(p) = sum_i ||g_i - g_{i+1}||              (m)
+  OC(p) = sum_i arccos(q_i^T q_{i+1})          (rad)
+The per-step increments are exposed too, so an environment can accumulate them as it moves.
+Quaternions are compared up to sign (q and -q are the same orientation), so the increment is
+arccos(|q_i^T q_{i+1}|).
+"""
+
+import jax
+import jax.numpy as jnp
+
+
+def joint_step(theta_t: jax.Array, theta_tp1: jax.Array) -> jax.Array:
+    """||theta_t - theta_tp1|| over the last axis: [..., n] -> [...]."""
+    return jnp.linalg.norm(theta_tp1 - theta_t, axis=-1)
+
+
+def cartesian_step(g_t: jax.Array, g_tp1: jax.Array) -> jax.Array:
+    """||g_t - g_tp1||: [..., 3] -> [...] (m)."""
+    return jnp.linalg.norm(g_tp1 - g_t, axis=-1)
+
+
+def orientation_step(quat_t: jax.Array, quat_tp1: jax.Array) -> jax.Array:
+    """arccos(|quat_t . quat_tp1|): [..., 4] -> [...] (rad)."""
+    dot = jnp.abs(jnp.sum(quat_t * quat_tp1, axis=-1))
+    return jnp.arccos(jnp.clip(dot, 0.0, 1.0))
+
+
+def joint_distance(path: jax.Array) -> jax.Array:
+    """JD of a joint path `[m, n]` (rad)."""
+    return jnp.sum(joint_step(path[:-1], path[1:]))
+
+
+def cartesian_distance(path: jax.Array) -> jax.Array:
+    """CD of a gripper path `[m, 3]` (m)."""
+    return jnp.sum(cartesian_step(path[:-1], path[1:]))
+
+
+def orientation_change(quats: jax.Array) -> jax.Array:
+    """OC of a gripper orientation path `[m, 4]` (rad)."""
+    return jnp.sum(orientation_step(quats[:-1], quats[1:]))
