@@ -88,8 +88,8 @@ def test_model_carries_the_published_limits():
     np.testing.assert_allclose(model.jnt_range[:, 1], Q_MAX)
     np.testing.assert_allclose(model.actuator_ctrlrange[:, 1], [2.175] * 4 + [2.61] * 3)
     np.testing.assert_allclose(model.key_qpos[0], [0, 0, 0, -1.5708, 0, 1.5708, -0.7853])
-    assert (model.body_gravcomp[1:] == 1).all(), "every link is gravity compensated"
-    assert model.ngeom > 8 and set(model.geom_type[1:]) == {mujoco.mjtGeom.mjGEOM_CAPSULE}
+    assert (model.body_gravcomp[2:] == 1).all(), "every moving link is gravity compensated"
+    assert model.ngeom > 8 and set(model.geom_type[1:].tolist()) == {int(mujoco.mjtGeom.mjGEOM_CAPSULE)}
 
 
 def test_velocity_servo_tracks_and_holds_against_gravity():
