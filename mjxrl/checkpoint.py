@@ -4,6 +4,8 @@ import logging
 from pathlib import Path
 from typing import Any
 
+import jax
+import jax.numpy as jnp
 import orbax.checkpoint as ocp
 
 log = logging.getLogger(__name__)
@@ -24,7 +26,7 @@ class Checkpointer:
         self._manager = ocp.CheckpointManager(self.directory, options=options, item_names=("state", "meta"))
 
     def save(self, step: int, state: Any, meta: dict) -> None:
-        args = ocp.args.Composite(state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(meta))
+        args = ocp.args.Composite(state=ocp.args.StandardSave(_pack(state)), meta=ocp.args.JsonSave(meta))
         self._manager.save(step, args=args)
 
     def steps(self) -> list[int]:
@@ -36,15 +38,39 @@ class Checkpointer:
         `template` is a pytree of arrays or `jax.ShapeDtypeStruct`s shaped like the saved state.
         """
         for step in reversed(self.steps()):
-            args = ocp.args.Composite(state=ocp.args.StandardRestore(template), meta=ocp.args.JsonRestore())
+            args = ocp.args.Composite(state=ocp.args.StandardRestore(_pack(template)), meta=ocp.args.JsonRestore())
             try:
                 restored = self._manager.restore(step, args=args)
             except Exception as e:  # a partial or corrupt checkpoint: fall back to the previous one
                 log.warning("checkpoint %d in %s is unreadable (%s); trying an older one", step, self.directory, e)
                 continue
-            return restored.state, restored.meta, step
+            return _unpack(template, restored.state), restored.meta, step
         return None
 
     def close(self) -> None:
         self._manager.wait_until_finished()
         self._manager.close()
+
+
+# Orbax refuses arrays of size zero (MJX data carries several, e.g. `act` of an arm without
+# activations). A state is saved as a flat {index: leaf} dict of its non-empty leaves; the empty
+# ones are rebuilt from the template on restore.
+
+
+def _pack(tree: Any) -> dict:
+    leaves = jax.tree.leaves(tree)
+    return {f"{i:05d}": leaf for i, leaf in enumerate(leaves) if _size(leaf) > 0}
+
+
+def _unpack(template: Any, packed: dict) -> Any:
+    leaves, treedef = jax.tree.flatten(template)
+    out = [packed[f"{i:05d}"] if _size(leaf) > 0 else jnp.zeros(leaf.shape, leaf.dtype) for i, leaf in enumerate(leaves)]
+    return jax.tree.unflatten(treedef, out)
+
+
+def _size(leaf: Any) -> int:
+    shape = getattr(leaf, "shape", ())
+    size = 1
+    for n in shape:
+        size *= n
+    return size

@@ -24,9 +24,16 @@ def cartesian_step(g_t: jax.Array, g_tp1: jax.Array) -> jax.Array:
 
 
 def orientation_step(quat_t: jax.Array, quat_tp1: jax.Array) -> jax.Array:
-    """arccos(|quat_t . quat_tp1|): [..., 4] -> [...] (rad)."""
-    dot = jnp.abs(jnp.sum(quat_t * quat_tp1, axis=-1))
-    return jnp.arccos(jnp.clip(dot, 0.0, 1.0))
+    """arccos(|quat_t . quat_tp1|): [..., 4] -> [...] (rad), for unit quaternions.
+
+    Evaluated as 2 atan2(|q_t - s q_tp1|, |q_t + s q_tp1|) with s = sign(q_t . q_tp1), which is the
+    same angle (tan(x / 2) = sqrt((1 - cos x) / (1 + cos x))) but keeps float32 precision for the
+    small rotations of one control step, where arccos of a dot product near 1 loses it.
+    """
+    sign = jnp.where(jnp.sum(quat_t * quat_tp1, axis=-1, keepdims=True) < 0, -1.0, 1.0)
+    diff = jnp.linalg.norm(quat_t - sign * quat_tp1, axis=-1)
+    total = jnp.linalg.norm(quat_t + sign * quat_tp1, axis=-1)
+    return 2.0 * jnp.arctan2(diff, total)
 
 
 def joint_distance(path: jax.Array) -> jax.Array:

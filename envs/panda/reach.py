@@ -184,10 +184,13 @@ class PandaReach(Env):
 
     def _physics(self, data: mjx.Data, velocity: jax.Array) -> mjx.Data:
         """Ramp the velocity servos to `velocity: [7]` (rad/s) over one control period."""
-        q = data.qpos
+        q, start = data.qpos, data.ctrl
         dt = self.config.ctrl_dt
-        velocity = jnp.clip(velocity, (panda.Q_MIN - q) / dt, (panda.Q_MAX - q) / dt)
-        start = data.ctrl
+        # The ramp from the previous command v0 to v1 travels (v0 + v1) dt / 2 and stopping from v1
+        # in the next period another v1 dt / 2: v1 is clipped so that both together fit the room
+        # left to each limit, so a limit is never crossed even if the next command is zero.
+        room_up, room_down = jnp.maximum(panda.Q_MAX - q, 0.0), jnp.maximum(q - panda.Q_MIN, 0.0)
+        velocity = jnp.clip(velocity, -room_down / dt - start / 2, room_up / dt - start / 2)
         fractions = jnp.arange(1, self._substeps + 1, dtype=jnp.float32) / self._substeps
 
         def substep(d, fraction):
