@@ -24,7 +24,7 @@ from agents.learner import Learner
 class SACConfig:
     """Hyperparameters; hydra's `algo.*` keys override them."""
 
-    total_steps: int = 60_000  # environment steps, summed over the parallel environments
+    total_steps: int = 200_000  # environment steps, summed over the parallel environments
     num_envs: int = 16
     learning_starts: int = 2_000  # environment steps of uniform random actions before learning
     grad_updates_per_step: int = 4  # gradient steps per step of all environments
@@ -33,7 +33,10 @@ class SACConfig:
     learning_rate: float = 3e-4
     discount: float = 0.99
     tau: float = 0.005  # Polyak rate of the target critics
-    init_alpha: float = 1.0
+    # A small start: under a sparse reward the entropy bonus alpha * H per step dwarfs the step
+    # penalty, and reaching the goal (which ends the episode and its bonus) looks bad; with alpha
+    # starting at 1 the Panda reach policy learned to avoid the target (success below random).
+    init_alpha: float = 0.05
     target_entropy: float | None = None  # default -action_size
     reward_scale: float = 1.0
     normalize_observations: bool = True
