@@ -10,3 +10,9 @@ _CPU_FLAG = "--xla_cpu_use_fusion_emitters=false"
 if not any(importlib.util.find_spec(p) for p in ("jax_cuda12_plugin", "jax_cuda13_plugin", "jax_rocm7_plugin")):
     if _CPU_FLAG.split("=")[0] not in os.environ.get("XLA_FLAGS", ""):
         os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + _CPU_FLAG).strip()
+
+import jax  # noqa: E402  (after the flags above)
+
+# Full float32 matrix products everywhere: TF32 on recent NVIDIA GPUs perturbs MJX's dynamics and
+# has broken MJX training; our networks are small enough that the cost is negligible.
+jax.config.update("jax_default_matmul_precision", "highest")

@@ -64,7 +64,9 @@ def _pack(tree: Any) -> dict:
 
 def _unpack(template: Any, packed: dict) -> Any:
     leaves, treedef = jax.tree.flatten(template)
-    out = [packed[f"{i:05d}"] if _size(leaf) > 0 else jnp.zeros(leaf.shape, leaf.dtype) for i, leaf in enumerate(leaves)]
+    out = [
+        packed[f"{i:05d}"] if _size(leaf) > 0 else jnp.zeros(leaf.shape, leaf.dtype) for i, leaf in enumerate(leaves)
+    ]
     return jax.tree.unflatten(treedef, out)
 
 

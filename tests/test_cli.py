@@ -42,7 +42,9 @@ def test_bad_input_is_one_line_with_status_2(argv, expected, capsys):
 
 def _cli(*args, cwd):
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    return subprocess.run([sys.executable, "-m", "mjxrl.train", *args], cwd=cwd, env=env, capture_output=True, text=True)
+    return subprocess.run(
+        [sys.executable, "-m", "mjxrl.train", *args], cwd=cwd, env=env, capture_output=True, text=True
+    )
 
 
 def test_bad_input_exits_2_without_traceback_from_the_shell(tmp_path):

@@ -28,10 +28,14 @@ def dh_gripper(q: np.ndarray) -> np.ndarray:
     ]
     t = np.eye(4)
     for (a, d, alpha), theta in zip(table, list(q) + [0.0], strict=True):
-        rx = np.array([[1, 0, 0, 0], [0, np.cos(alpha), -np.sin(alpha), 0], [0, np.sin(alpha), np.cos(alpha), 0], [0, 0, 0, 1]])
+        rx = np.array(
+            [[1, 0, 0, 0], [0, np.cos(alpha), -np.sin(alpha), 0], [0, np.sin(alpha), np.cos(alpha), 0], [0, 0, 0, 1]]
+        )
         tx = np.eye(4)
         tx[0, 3] = a
-        rz = np.array([[np.cos(theta), -np.sin(theta), 0, 0], [np.sin(theta), np.cos(theta), 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])
+        rz = np.array(
+            [[np.cos(theta), -np.sin(theta), 0, 0], [np.sin(theta), np.cos(theta), 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]
+        )
         tz = np.eye(4)
         tz[2, 3] = d
         t = t @ rx @ tx @ rz @ tz
