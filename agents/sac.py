@@ -2,8 +2,7 @@
 
 Twin Q networks (one fused ensemble) with Polyak-averaged targets, a tanh-Gaussian policy, automatic
 entropy tuning towards `target_entropy` (default -|A|), an on-device ring replay buffer and optional
-observation normalisation. One training chunk is a `lax.scan` over iterations; an iteration steps
-every environment once and then takes `grad_updates_per_step` gradient steps.
+observation normalisation, in the loop shared with TD3 and DDPG (`agents/off_policy.py`).
 """
 
 import dataclasses
@@ -14,9 +13,9 @@ import flax.linen as nn
 import jax
 import jax.numpy as jnp
 import optax
-from brax.envs.base import Env, State
+from brax.envs.base import Env
 
-from agents import networks, normalizer, replay, rollout
+from agents import networks, off_policy, rollout
 from agents.learner import Learner
 
 
@@ -105,25 +104,16 @@ class Learning(NamedTuple):
     alpha_opt: Any
 
 
-class TrainState(NamedTuple):
-    learning: Learning
-    obs_stats: normalizer.RunningStats
-    buffer: replay.ReplayBuffer
-    env_state: State
-    key: jax.Array
-    env_steps: jax.Array  # [] int
-    updates: jax.Array  # [] int
-
-
 class _Setup(NamedTuple):
-    """What the pure functions below need besides the state (static under jit)."""
+    """What the pure functions below need besides the learning state (static under jit)."""
 
     cfg: SACConfig
-    env: Env
     actor: nn.Module
     critic: nn.Module
     optimizer: optax.GradientTransformation
     target_entropy: float
+    observation_size: int
+    action_size: int
 
 
 def _sample_policy(setup: _Setup, actor_params, obs, key):
@@ -181,78 +171,13 @@ def _gradient_step(setup: _Setup, learning: Learning, batch: rollout.Transition,
     return learning, metrics
 
 
-def _normalized(stats, batch: rollout.Transition, enabled: bool) -> rollout.Transition:
-    if not enabled:
-        return batch
-    return batch._replace(
-        obs=normalizer.normalize(stats, batch.obs), next_obs=normalizer.normalize(stats, batch.next_obs)
-    )
-
-
-def _act(setup: _Setup, ts: TrainState, key, random: bool):
-    """Actions for every environment: uniform in [-1, 1] while warming up, else sampled from pi."""
-    num_envs, action_size = setup.cfg.num_envs, setup.env.action_size
-    if random:
-        return jax.random.uniform(key, (num_envs, action_size), minval=-1.0, maxval=1.0)
-    obs = normalizer.normalize(ts.obs_stats, ts.env_state.obs) if setup.cfg.normalize_observations else ts.env_state.obs
-    return _sample_policy(setup, ts.learning.actor, obs, key)[0]
-
-
-def _env_iteration(setup: _Setup, ts: TrainState, random: bool) -> tuple[TrainState, dict]:
-    key, key_act, key_reset = jax.random.split(ts.key, 3)
-    action = _act(setup, ts, key_act, random)
-    env_state, transition = rollout.step(setup.env, ts.env_state, action, key_reset)
-    obs_stats = normalizer.update(ts.obs_stats, transition.obs) if setup.cfg.normalize_observations else ts.obs_stats
-    ts = ts._replace(
-        buffer=replay.add(ts.buffer, transition),
-        env_state=env_state,
-        obs_stats=obs_stats,
-        key=key,
-        env_steps=ts.env_steps + setup.cfg.num_envs,
-    )
-    return ts, rollout.episode_sums(env_state)
-
-
-def _train_iteration(setup: _Setup, ts: TrainState, _) -> tuple[TrainState, dict]:
-    ts, episodes = _env_iteration(setup, ts, random=False)
-    key, key_updates = jax.random.split(ts.key)
-
-    def update(learning, key):
-        key_sample, key_step = jax.random.split(key)
-        batch = replay.sample(ts.buffer, key_sample, setup.cfg.batch_size)
-        batch = _normalized(ts.obs_stats, batch, setup.cfg.normalize_observations)
-        return _gradient_step(setup, learning, batch, key_step)
-
-    keys = jax.random.split(key_updates, setup.cfg.grad_updates_per_step)
-    learning, losses = jax.lax.scan(update, ts.learning, keys)
-    ts = ts._replace(learning=learning, key=key, updates=ts.updates + setup.cfg.grad_updates_per_step)
-    return ts, {**episodes, **jax.tree.map(jnp.mean, losses)}
-
-
-def _warmup_iteration(setup: _Setup, ts: TrainState, _) -> tuple[TrainState, None]:
-    return _env_iteration(setup, ts, random=True)[0], None
-
-
-def _summarise(metrics: dict) -> dict:
-    """Chunk metrics: episode means over the episodes that ended, loss means over iterations."""
-    episodes = jnp.sum(metrics.pop("episodes"))
-    out = {"episodes": episodes}
-    for k in rollout.EPISODE_KEYS:
-        if k in metrics:
-            out[k] = jnp.sum(metrics.pop(k)) / jnp.maximum(episodes, 1.0)
-    out.update(jax.tree.map(jnp.mean, metrics))
-    return out
-
-
-def _init(setup: _Setup, warmup_iterations: int, key: jax.Array) -> TrainState:
-    cfg, env = setup.cfg, setup.env
-    key, key_env, key_actor, key_critic = jax.random.split(key, 4)
-    obs0 = jnp.zeros((1, env.observation_size))
-    act0 = jnp.zeros((1, env.action_size))
+def _init_learning(setup: _Setup, key: jax.Array) -> Learning:
+    key_actor, key_critic = jax.random.split(key)
+    obs0, act0 = jnp.zeros((1, setup.observation_size)), jnp.zeros((1, setup.action_size))
     actor = setup.actor.init(key_actor, obs0)
     critic = setup.critic.init(key_critic, obs0, act0)
-    log_alpha = jnp.log(jnp.asarray(cfg.init_alpha, jnp.float32))
-    learning = Learning(
+    log_alpha = jnp.log(jnp.asarray(setup.cfg.init_alpha, jnp.float32))
+    return Learning(
         actor=actor,
         critic=critic,
         target_critic=critic,
@@ -261,60 +186,33 @@ def _init(setup: _Setup, warmup_iterations: int, key: jax.Array) -> TrainState:
         critic_opt=setup.optimizer.init(critic),
         alpha_opt=setup.optimizer.init(log_alpha),
     )
-    example = rollout.Transition(
-        obs=obs0[0], action=act0[0], reward=jnp.zeros(()), next_obs=obs0[0], terminal=jnp.zeros(()), done=jnp.zeros(())
-    )
-    capacity = (cfg.buffer_size // cfg.num_envs) * cfg.num_envs
-    ts = TrainState(
-        learning=learning,
-        obs_stats=normalizer.init(env.observation_size),
-        buffer=replay.init(example, capacity),
-        env_state=rollout.reset(env, key_env, cfg.num_envs),
-        key=key,
-        env_steps=jnp.zeros((), jnp.int32),
-        updates=jnp.zeros((), jnp.int32),
-    )
-    ts, _ = jax.lax.scan(functools.partial(_warmup_iteration, setup), ts, None, length=warmup_iterations)
-    return ts
 
 
-def _train_chunk(setup: _Setup, iterations: int, ts: TrainState) -> tuple[TrainState, dict]:
-    ts, metrics = jax.lax.scan(functools.partial(_train_iteration, setup), ts, None, length=iterations)
-    return ts, _summarise(metrics)
+def _explore(setup: _Setup, learning: Learning, obs: jax.Array, key: jax.Array) -> jax.Array:
+    return _sample_policy(setup, learning.actor, obs, key)[0]
 
 
-def _policy(setup: _Setup, ts: TrainState, obs: jax.Array) -> jax.Array:
-    if setup.cfg.normalize_observations:
-        obs = normalizer.normalize(ts.obs_stats, obs)
-    mean, _ = networks.split_policy_output(setup.actor.apply(ts.learning.actor, obs))
+def _act(setup: _Setup, learning: Learning, obs: jax.Array) -> jax.Array:
+    mean, _ = networks.split_policy_output(setup.actor.apply(learning.actor, obs))
     return jnp.tanh(mean)
 
 
 def make(cfg: SACConfig, env: Env, network: str = "default") -> Learner:
-    """A SAC learner for `env`; the run is `cfg.num_chunks` chunks after the warm-up."""
+    """A SAC learner for `env` in the shared off-policy loop (`agents/off_policy.py`)."""
     hidden, activation = networks.NETWORKS[network]
     setup = _Setup(
         cfg=cfg,
-        env=env,
         actor=networks.MLP(hidden, 2 * env.action_size, activation),
         critic=networks.QEnsemble(hidden, 2, activation),
         optimizer=optax.adam(cfg.learning_rate),
         target_entropy=-float(env.action_size) if cfg.target_entropy is None else cfg.target_entropy,
+        observation_size=env.observation_size,
+        action_size=env.action_size,
     )
-    warmup_iterations = -(-min(cfg.learning_starts, cfg.total_steps) // cfg.num_envs)
-    train_iterations = cfg.total_steps // cfg.num_envs - warmup_iterations
-    if train_iterations < cfg.num_chunks:
-        raise ValueError(
-            f"algo.total_steps={cfg.total_steps} leaves {max(train_iterations, 0)} training iterations of "
-            f"{cfg.num_envs} environment steps after {warmup_iterations * cfg.num_envs} warm-up steps; "
-            f"need at least algo.num_chunks={cfg.num_chunks}"
-        )
-    iterations = train_iterations // cfg.num_chunks
-    return Learner(
-        init=functools.partial(_init, setup, warmup_iterations),
-        train=functools.partial(_train_chunk, setup, iterations),
-        policy=functools.partial(_policy, setup),
-        warmup_steps=warmup_iterations * cfg.num_envs,
-        chunk_steps=iterations * cfg.num_envs,
-        num_chunks=cfg.num_chunks,
+    method = off_policy.Method(
+        init=functools.partial(_init_learning, setup),
+        explore=functools.partial(_explore, setup),
+        update=functools.partial(_gradient_step, setup),
+        act=functools.partial(_act, setup),
     )
+    return off_policy.make(cfg, env, method)

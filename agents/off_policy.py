@@ -1,0 +1,149 @@
+"""The loop shared by the replay-based agents (SAC, TD3, DDPG).
+
+An iteration steps every environment once with the method's exploration policy, writes the batch of
+transitions into the on-device ring buffer, updates the observation statistics, then takes
+`grad_updates_per_step` gradient steps on uniformly sampled batches. A chunk is a `lax.scan` over
+iterations, jitted as a whole; before learning starts, `learning_starts` steps of uniform random
+actions fill the buffer. The methods supply only their networks and updates (`Method`).
+"""
+
+import functools
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+from brax.envs.base import Env, State
+
+from agents import normalizer, replay, rollout
+from agents.learner import Learner
+
+
+class Method(NamedTuple):
+    """What an off-policy method supplies; `learning` is its own pytree of networks and optimisers."""
+
+    init: Callable[[jax.Array], Any]  # key -> learning
+    explore: Callable[[Any, jax.Array, jax.Array], jax.Array]  # (learning, obs [B, O], key) -> action [B, A]
+    update: Callable[[Any, rollout.Transition, jax.Array], tuple[Any, dict]]  # one gradient step
+    act: Callable[[Any, jax.Array], jax.Array]  # deterministic action (learning, obs [B, O]) -> [B, A]
+
+
+class TrainState(NamedTuple):
+    learning: Any
+    obs_stats: normalizer.RunningStats
+    buffer: replay.ReplayBuffer
+    env_state: State
+    key: jax.Array
+    env_steps: jax.Array  # [] int
+    updates: jax.Array  # [] int
+
+
+class _Setup(NamedTuple):
+    cfg: Any  # the method's config: total_steps, num_envs, learning_starts, grad_updates_per_step, ...
+    env: Env
+    method: Method
+
+
+def _observe(setup: _Setup, stats: normalizer.RunningStats, obs: jax.Array) -> jax.Array:
+    return normalizer.normalize(stats, obs) if setup.cfg.normalize_observations else obs
+
+
+def _env_iteration(setup: _Setup, ts: TrainState, random: bool) -> tuple[TrainState, dict]:
+    cfg = setup.cfg
+    key, key_act, key_reset = jax.random.split(ts.key, 3)
+    if random:
+        action = jax.random.uniform(key_act, (cfg.num_envs, setup.env.action_size), minval=-1.0, maxval=1.0)
+    else:
+        action = setup.method.explore(ts.learning, _observe(setup, ts.obs_stats, ts.env_state.obs), key_act)
+    env_state, transition = rollout.step(setup.env, ts.env_state, action, key_reset)
+    obs_stats = normalizer.update(ts.obs_stats, transition.obs) if cfg.normalize_observations else ts.obs_stats
+    ts = ts._replace(
+        buffer=replay.add(ts.buffer, transition),
+        env_state=env_state,
+        obs_stats=obs_stats,
+        key=key,
+        env_steps=ts.env_steps + cfg.num_envs,
+    )
+    return ts, rollout.episode_sums(env_state)
+
+
+def _gradient_step(setup: _Setup, ts: TrainState, learning: Any, key: jax.Array) -> tuple[Any, dict]:
+    key_sample, key_update = jax.random.split(key)
+    batch = replay.sample(ts.buffer, key_sample, setup.cfg.batch_size)
+    batch = batch._replace(
+        obs=_observe(setup, ts.obs_stats, batch.obs), next_obs=_observe(setup, ts.obs_stats, batch.next_obs)
+    )
+    return setup.method.update(learning, batch, key_update)
+
+
+def _train_iteration(setup: _Setup, ts: TrainState, _) -> tuple[TrainState, dict]:
+    ts, episodes = _env_iteration(setup, ts, random=False)
+    key, key_updates = jax.random.split(ts.key)
+    keys = jax.random.split(key_updates, setup.cfg.grad_updates_per_step)
+    learning, losses = jax.lax.scan(functools.partial(_gradient_step, setup, ts), ts.learning, keys)
+    ts = ts._replace(learning=learning, key=key, updates=ts.updates + setup.cfg.grad_updates_per_step)
+    return ts, {**episodes, **jax.tree.map(jnp.mean, losses)}
+
+
+def _warmup_iteration(setup: _Setup, ts: TrainState, _) -> tuple[TrainState, None]:
+    return _env_iteration(setup, ts, random=True)[0], None
+
+
+def summarise(metrics: dict) -> dict:
+    """Chunk metrics `[T]` each: episode means over the episodes that ended, other means over T."""
+    episodes = jnp.sum(metrics.pop("episodes"))
+    out = {"episodes": episodes}
+    for k in rollout.EPISODE_KEYS:
+        if k in metrics:
+            out[k] = jnp.sum(metrics.pop(k)) / jnp.maximum(episodes, 1.0)
+    out.update(jax.tree.map(jnp.mean, metrics))
+    return out
+
+
+def _init(setup: _Setup, warmup_iterations: int, key: jax.Array) -> TrainState:
+    cfg, env = setup.cfg, setup.env
+    key, key_env, key_learning = jax.random.split(key, 3)
+    obs0, act0 = jnp.zeros(env.observation_size), jnp.zeros(env.action_size)
+    example = rollout.Transition(obs=obs0, action=act0, reward=0.0, next_obs=obs0, terminal=0.0, done=0.0)
+    ts = TrainState(
+        learning=setup.method.init(key_learning),
+        obs_stats=normalizer.init(env.observation_size),
+        buffer=replay.init(example, (cfg.buffer_size // cfg.num_envs) * cfg.num_envs),
+        env_state=rollout.reset(env, key_env, cfg.num_envs),
+        key=key,
+        env_steps=jnp.zeros((), jnp.int32),
+        updates=jnp.zeros((), jnp.int32),
+    )
+    ts, _ = jax.lax.scan(functools.partial(_warmup_iteration, setup), ts, None, length=warmup_iterations)
+    return ts
+
+
+def _train_chunk(setup: _Setup, iterations: int, ts: TrainState) -> tuple[TrainState, dict]:
+    ts, metrics = jax.lax.scan(functools.partial(_train_iteration, setup), ts, None, length=iterations)
+    return ts, summarise(metrics)
+
+
+def _policy(setup: _Setup, ts: TrainState, obs: jax.Array) -> jax.Array:
+    return setup.method.act(ts.learning, _observe(setup, ts.obs_stats, obs))
+
+
+def make(cfg: Any, env: Env, method: Method) -> Learner:
+    """A learner running `method` in the shared loop; `cfg.num_chunks` chunks after the warm-up."""
+    warmup_iterations = -(-min(cfg.learning_starts, cfg.total_steps) // cfg.num_envs)
+    train_iterations = cfg.total_steps // cfg.num_envs - warmup_iterations
+    if train_iterations < cfg.num_chunks:
+        raise ValueError(
+            f"algo.total_steps={cfg.total_steps} leaves {max(train_iterations, 0)} training iterations of "
+            f"{cfg.num_envs} environment steps after {warmup_iterations * cfg.num_envs} warm-up steps; "
+            f"need at least algo.num_chunks={cfg.num_chunks}"
+        )
+    setup = _Setup(cfg, env, method)
+    iterations = train_iterations // cfg.num_chunks
+    return Learner(
+        init=functools.partial(_init, setup, warmup_iterations),
+        train=functools.partial(_train_chunk, setup, iterations),
+        policy=functools.partial(_policy, setup),
+        warmup_steps=warmup_iterations * cfg.num_envs,
+        chunk_steps=iterations * cfg.num_envs,
+        num_chunks=cfg.num_chunks,
+    )

@@ -1,0 +1,3 @@
+# TD3 (agents/td3.py: TD3Config); every key can be overridden as algo.<key>=...
+defaults:
+  - _td3_defaults
