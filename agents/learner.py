@@ -11,13 +11,27 @@ class Learner(NamedTuple):
 
     init:   key -> state, with the environments reset (and, for off-policy agents, the replay
             buffer filled with the warm-up steps).
-    train:  state -> (state, metrics); one chunk of `chunk_steps` environment steps, jit-able as a whole.
+    train:  (state, iterations) -> (state, metrics): `iterations` training iterations as one
+            `lax.scan` (`iterations` is static), jit-able as a whole. An iteration is a pure
+            function of the state, so a run cut into chunks of any sizes ends in the same state.
     policy: (state, obs [B, obs_dim]) -> deterministic actions [B, A].
     """
 
     init: Callable[[jax.Array], Any]
-    train: Callable[[Any], tuple[Any, dict[str, jax.Array]]]
+    train: Callable[[Any, int], tuple[Any, dict[str, jax.Array]]]
     policy: Callable[[Any, jax.Array], jax.Array]
     warmup_steps: int  # environment steps taken by `init`
-    chunk_steps: int  # environment steps taken by one `train` call
-    num_chunks: int  # `train` calls that make up the run
+    steps_per_iteration: int  # environment steps of one training iteration
+    iterations: int  # training iterations of the whole run
+    num_chunks: int  # the run is shown, logged and checkpointed in this many chunks
+
+    @property
+    def total_steps(self) -> int:
+        return self.warmup_steps + self.iterations * self.steps_per_iteration
+
+    @property
+    def chunk_iterations(self) -> int:
+        return -(-self.iterations // self.num_chunks)
+
+    def iterations_done(self, env_steps: int) -> int:
+        return (int(env_steps) - self.warmup_steps) // self.steps_per_iteration

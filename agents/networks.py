@@ -78,3 +78,30 @@ def split_policy_output(out: jax.Array) -> tuple[jax.Array, jax.Array]:
     """Split a policy MLP's `[..., 2A]` output into mean and clipped log std, `[..., A]` each."""
     mean, log_std = jnp.split(out, 2, axis=-1)
     return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
+
+
+class GaussianPolicy(nn.Module):
+    """A Gaussian policy head for PPO: the MLP gives the mean, `log_std` is a free parameter per
+    action dimension (state independent). Returns `(mean [..., A], log_std [A])`."""
+
+    hidden: Sequence[int]
+    action_size: int
+    activation: str = "tanh"
+    init_log_std: float = -0.5
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+        mean = MLP(self.hidden, self.action_size, self.activation)(obs)
+        log_std = self.param("log_std", nn.initializers.constant(self.init_log_std), (self.action_size,))
+        return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
+
+
+def gaussian_log_prob(x: jax.Array, mean: jax.Array, log_std: jax.Array) -> jax.Array:
+    """log N(x; mean, exp(log_std)^2) summed over the last axis: `[..., A]` -> `[...]`."""
+    z = (x - mean) * jnp.exp(-log_std)
+    return jnp.sum(-0.5 * z**2 - log_std - 0.5 * jnp.log(2 * jnp.pi), axis=-1)
+
+
+def gaussian_entropy(log_std: jax.Array) -> jax.Array:
+    """Entropy of a diagonal Gaussian: sum_a (log_std_a + 0.5 log(2 pi e))."""
+    return jnp.sum(log_std + 0.5 * jnp.log(2 * jnp.pi * jnp.e), axis=-1)

@@ -118,7 +118,7 @@ def _init(setup: _Setup, warmup_iterations: int, key: jax.Array) -> TrainState:
     return ts
 
 
-def _train_chunk(setup: _Setup, iterations: int, ts: TrainState) -> tuple[TrainState, dict]:
+def _train_chunk(setup: _Setup, ts: TrainState, iterations: int) -> tuple[TrainState, dict]:
     ts, metrics = jax.lax.scan(functools.partial(_train_iteration, setup), ts, None, length=iterations)
     return ts, summarise(metrics)
 
@@ -128,7 +128,7 @@ def _policy(setup: _Setup, ts: TrainState, obs: jax.Array) -> jax.Array:
 
 
 def make(cfg: Any, env: Env, method: Method) -> Learner:
-    """A learner running `method` in the shared loop; `cfg.num_chunks` chunks after the warm-up."""
+    """A learner running `method` in the shared loop."""
     warmup_iterations = -(-min(cfg.learning_starts, cfg.total_steps) // cfg.num_envs)
     train_iterations = cfg.total_steps // cfg.num_envs - warmup_iterations
     if train_iterations < cfg.num_chunks:
@@ -138,12 +138,12 @@ def make(cfg: Any, env: Env, method: Method) -> Learner:
             f"need at least algo.num_chunks={cfg.num_chunks}"
         )
     setup = _Setup(cfg, env, method)
-    iterations = train_iterations // cfg.num_chunks
     return Learner(
         init=functools.partial(_init, setup, warmup_iterations),
-        train=functools.partial(_train_chunk, setup, iterations),
+        train=functools.partial(_train_chunk, setup),
         policy=functools.partial(_policy, setup),
         warmup_steps=warmup_iterations * cfg.num_envs,
-        chunk_steps=iterations * cfg.num_envs,
+        steps_per_iteration=cfg.num_envs,
+        iterations=train_iterations // cfg.num_chunks * cfg.num_chunks,  # whole chunks: one program
         num_chunks=cfg.num_chunks,
     )

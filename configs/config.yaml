@@ -11,6 +11,8 @@ eval_episodes: 256
 network: default
 checkpoint_every: 5
 keep_checkpoints: 2
+seeds: 1
+resume: false
 
 hydra:
   run:

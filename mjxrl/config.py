@@ -39,11 +39,13 @@ class RunConfig:
     network: str = "default"  # default | thesis (2 x 100 tanh units, as the thesis trained)
     checkpoint_every: int = 5  # chunks between checkpoints (the last chunk is always saved)
     keep_checkpoints: int = 2
+    seeds: int = 1  # independent seeds trained together in one program (vmap): seed, seed + 1, ...
+    resume: bool = False  # continue from the newest readable checkpoint in hydra.run.dir
 
     def __post_init__(self):
         if self.network not in NETWORKS:
             raise ValueError(f"network must be one of {', '.join(NETWORKS)}, got {self.network!r}")
-        for name in ("eval_episodes", "checkpoint_every", "keep_checkpoints"):
+        for name in ("eval_episodes", "checkpoint_every", "keep_checkpoints", "seeds"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
 

@@ -42,10 +42,11 @@ ALGOS = Registry("algo")
 
 
 def _register_builtins() -> None:
-    from agents import sac, td3
+    from agents import ppo, sac, td3
     from envs.panda import reach
 
     ENVS.register("panda", reach.ReachConfig, reach.PandaReach)
+    ALGOS.register("ppo", ppo.PPOConfig, ppo.make)
     ALGOS.register("sac", sac.SACConfig, sac.make)
     ALGOS.register("td3", td3.TD3Config, td3.make)
     ALGOS.register("ddpg", td3.DDPGConfig, td3.make)

@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
     "argv, expected",
     [
         (["env=nope"], "unknown env 'nope'; known: panda"),
-        (["algo=dqn"], "unknown algo 'dqn'; known: sac"),
+        (["algo=dqn"], "unknown algo 'dqn'; known: ddpg, ppo, sac, td3"),
         (["env.bogus=1"], "unknown config key 'env.bogus'; env 'panda' has: max_speed"),
         (["bogus=1"], "unknown config key 'bogus'; top-level keys: seed"),
         (["algo.num_envs=0"], "algo.num_envs must be > 0, got 0"),

@@ -15,7 +15,7 @@ def test_short_sac_run_improves_over_random():
     )
     learner = sac.make(cfg, env)
     state = jax.jit(learner.init)(jax.random.PRNGKey(0))
-    state, metrics = jax.jit(learner.train)(state)
+    state, metrics = jax.jit(learner.train, static_argnums=1)(state, learner.iterations)
     assert np.isfinite(float(metrics["critic_loss"]))
 
     key, n = jax.random.PRNGKey(123), 128

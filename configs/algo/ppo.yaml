@@ -1,0 +1,3 @@
+# PPO (agents/ppo.py: PPOConfig); every key can be overridden as algo.<key>=...
+defaults:
+  - _ppo_defaults
