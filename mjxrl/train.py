@@ -265,9 +265,7 @@ def run(cfg: config.Config, env, learner) -> dict:
         checkpointer.close()
 
     result = final_evaluation(cfg, env, learner, state)
-    result.update(
-        env_steps=_env_steps(state), train_seconds=round(train_time, 2), setup_seconds=round(setup_time, 2)
-    )
+    result.update(env_steps=_env_steps(state), train_seconds=round(train_time, 2), setup_seconds=round(setup_time, 2))
     (run_dir / "eval.json").write_text(json.dumps(result, indent=2) + "\n")
     ours, rand = result["policy"].get("success_rate", np.nan), result["random_policy"].get("success_rate", np.nan)
     console.print(

@@ -1,0 +1,86 @@
+"""PPO's GAE and losses, TD3/DDPG's targets, against NumPy loops and hand-computed values."""
+
+import dataclasses
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from agents import ppo, td3
+
+
+def _numpy_gae(r, v, v_next, terminal, done, discount, lam):
+    """The textbook backward loop, one environment at a time."""
+    steps, envs = r.shape
+    adv = np.zeros_like(r)
+    for b in range(envs):
+        running = 0.0
+        for t in reversed(range(steps)):
+            delta = r[t, b] + discount * (1 - terminal[t, b]) * v_next[t, b] - v[t, b]
+            running = delta + discount * lam * (1 - done[t, b]) * running
+            adv[t, b] = running
+    return adv, adv + v
+
+
+def test_gae_matches_a_numpy_loop_with_truncations_and_terminations():
+    rng = np.random.default_rng(0)
+    steps, envs = 12, 5
+    r, v, v_next = (rng.normal(size=(steps, envs)) for _ in range(3))
+    done = (rng.random((steps, envs)) < 0.25).astype(np.float64)
+    terminal = done * (rng.random((steps, envs)) < 0.5)  # half the episode ends are truncations
+    assert (done - terminal).sum() > 0 and terminal.sum() > 0
+    adv, ret = ppo.gae(*(jnp.asarray(x, jnp.float32) for x in (r, v, v_next, terminal, done)), 0.97, 0.9)
+    adv_np, ret_np = _numpy_gae(r, v, v_next, terminal, done, 0.97, 0.9)
+    np.testing.assert_allclose(adv, adv_np, rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(ret, ret_np, rtol=1e-5, atol=1e-5)
+
+
+def test_gae_by_hand():
+    # one env, three steps: truncated at t=1 (bootstraps V(s'_1) = 5, cuts the trace), then running
+    r = jnp.array([[1.0], [2.0], [3.0]])
+    v = jnp.array([[0.5], [1.0], [2.0]])
+    v_next = jnp.array([[1.0], [5.0], [4.0]])
+    terminal = jnp.zeros((3, 1))
+    done = jnp.array([[0.0], [1.0], [0.0]])
+    adv, _ = ppo.gae(r, v, v_next, terminal, done, 0.5, 0.5)
+    a2 = 3 + 0.5 * 4 - 2  # 3
+    a1 = 2 + 0.5 * 5 - 1  # 3.5, nothing from t=2 crosses the boundary
+    a0 = (1 + 0.5 * 1 - 0.5) + 0.25 * a1  # 1.875
+    np.testing.assert_allclose(adv[:, 0], [a0, a1, a2], rtol=1e-6)
+    adv_t, _ = ppo.gae(r, v, v_next, done, done, 0.5, 0.5)  # the same end as a termination
+    assert float(adv_t[1, 0]) == pytest.approx(2 - 1)
+
+
+def test_clipped_surrogate_by_hand():
+    log_pi_old = jnp.zeros(4)
+    log_pi = jnp.log(jnp.array([1.5, 0.5, 1.1, 0.9]))
+    advantage = jnp.array([1.0, 1.0, -2.0, -2.0])
+    loss, clip_fraction = ppo.clipped_surrogate_loss(log_pi, log_pi_old, advantage, 0.2)
+    # min(1.5, 1.2) = 1.2; min(0.5, 0.8) = 0.5; min(-2.2, -2.2) = -2.2; min(-1.8, -1.8) = -1.8
+    assert float(loss) == pytest.approx(-(1.2 + 0.5 - 2.2 - 1.8) / 4, rel=1e-6)
+    assert float(clip_fraction) == pytest.approx(0.5)
+
+
+def test_value_loss_clipped_and_plain_by_hand():
+    v, v_old, target = jnp.array([2.0, 0.0]), jnp.array([1.0, 0.5]), jnp.array([3.0, 1.0])
+    assert float(ppo.value_loss(v, v_old, target, None)) == pytest.approx(0.5 * (1 + 1) / 2)
+    # clipped values 1.2 and 0.3: errors (1.8^2 = 3.24 > 1) and (0.7^2 = 0.49 < 1)
+    assert float(ppo.value_loss(v, v_old, target, 0.2)) == pytest.approx(0.5 * (3.24 + 1.0) / 2, rel=1e-6)
+
+
+def test_td3_target_and_smoothing_by_hand():
+    a = td3.smoothed_target_action(jnp.array([0.9, -0.2, 0.0]), jnp.array([0.8, -0.1, -0.7]), 0.5)
+    np.testing.assert_allclose(a, [1.0, -0.3, -0.5], rtol=1e-6)  # noise clipped to 0.5, action to 1
+    y = td3.td3_target(jnp.array([1.0, 2.0]), jnp.array([0.0, 1.0]), 0.9, jnp.array([[3.0, 2.0], [7.0, 8.0]]))
+    np.testing.assert_allclose(y, [1 + 0.9 * 2.0, 2.0], rtol=1e-6)
+    q = jnp.array([[1.0, 2.0], [3.0, 5.0]])
+    assert float(td3.critic_loss_value(q, jnp.array([2.0, 4.0]))) == pytest.approx(1.0 + 0.5)
+    assert float(td3.actor_loss_value(jnp.array([1.0, 3.0]))) == pytest.approx(-2.0)
+
+
+def test_ddpg_is_td3_configured():
+    ddpg, ours = td3.DDPGConfig(), td3.TD3Config()
+    assert (ddpg.num_critics, ddpg.policy_delay, ddpg.policy_noise) == (1, 1, 0.0)
+    assert (ours.num_critics, ours.policy_delay) == (2, 2)
+    same = {f.name for f in dataclasses.fields(ours)} - {"num_critics", "policy_delay", "policy_noise", "noise_clip"}
+    assert all(getattr(ddpg, k) == getattr(ours, k) for k in same)

@@ -1,0 +1,128 @@
+"""Exact resume: a run stopped at N, resumed (and SIGKILLed, and resumed again) to 2N ends where an
+uninterrupted run to 2N ends; an unreadable newest checkpoint falls back to the previous one."""
+
+import json
+import logging
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mjxrl.checkpoint import Checkpointer
+
+ROOT = Path(__file__).resolve().parents[1]
+# 4 arms, 1 gradient step per iteration, chunks of 10 iterations (40 env steps) throughout.
+COMMON = [
+    "env=panda",
+    "algo=sac",
+    "algo.num_envs=4",
+    "algo.learning_starts=0",
+    "algo.grad_updates_per_step=1",
+    "algo.batch_size=16",
+    "algo.buffer_size=800",
+    "network=thesis",
+    "eval_episodes=16",
+    "checkpoint_every=1",
+    "seed=5",
+]
+
+
+def _launch(run_dir, *args, cache):
+    env = {
+        **os.environ,
+        "PYTHONPATH": str(ROOT),
+        # the runs compile the same programs: share them through JAX's persistent cache
+        "JAX_COMPILATION_CACHE_DIR": str(cache),
+        "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
+    }
+    cmd = [sys.executable, "-m", "mjxrl.train", *COMMON, *args, f"hydra.run.dir={run_dir}"]
+    return subprocess.Popen(cmd, cwd=run_dir.parent, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _finish(proc):
+    out, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, err
+    return err
+
+
+def _saved_steps(run_dir):
+    directory = run_dir / "checkpoints"
+    return sorted(int(p.name) for p in directory.iterdir() if p.name.isdigit()) if directory.exists() else []
+
+
+def test_stop_kill_resume_ends_like_an_uninterrupted_run(tmp_path):
+    cache = tmp_path / "jax_cache"
+    straight, stopped = tmp_path / "straight", tmp_path / "stopped"
+    straight.mkdir()
+    stopped.mkdir()
+    full = ["algo.total_steps=640", "algo.num_chunks=16"]
+
+    _finish(_launch(straight, *full, cache=cache))
+    _finish(_launch(stopped, "algo.total_steps=160", "algo.num_chunks=4", cache=cache))
+    assert _saved_steps(stopped)[-1] == 160
+
+    proc = _launch(stopped, *full, "resume=true", cache=cache)
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None and not any(s > 160 for s in _saved_steps(stopped)):
+        time.sleep(0.02)
+    assert proc.poll() is None, "the resumed run ended before it could be killed"
+    proc.send_signal(signal.SIGKILL)
+    proc.communicate()
+    interrupted_at = max(_saved_steps(stopped))
+    assert 160 < interrupted_at < 640, interrupted_at
+    assert not (stopped / "eval.json").exists() or json.loads((stopped / "eval.json").read_text())["env_steps"] == 160
+
+    err = _finish(_launch(stopped, *full, "resume=true", cache=cache))
+    assert "resumed from the checkpoint" in err
+
+    a = json.loads((straight / "eval.json").read_text())
+    b = json.loads((stopped / "eval.json").read_text())
+    assert a["env_steps"] == b["env_steps"] == 640
+    assert a["policy"] == b["policy"], (a["policy"], b["policy"])
+    rows = (stopped / "metrics.csv").read_text().strip().splitlines()[1:]
+    assert [int(r.split(",")[0]) for r in rows] == list(range(40, 641, 40)), "one row per chunk, none repeated"
+
+
+def test_refuses_to_mix_runs_in_one_directory(tmp_path, capsys):
+    from mjxrl import train
+
+    run_dir = tmp_path / "run"
+    saver = Checkpointer(run_dir / "checkpoints")
+    saver.save(40, {"x": jnp.zeros(2)}, {"config": {}})
+    saver.close()
+    assert train.main([*COMMON, "algo.total_steps=160", "algo.num_chunks=4", f"hydra.run.dir={run_dir}"]) == 2
+    assert "already holds checkpoints" in capsys.readouterr().err
+
+
+def test_unreadable_newest_checkpoint_falls_back_with_a_warning(tmp_path, caplog):
+    state = {"w": jnp.arange(6.0).reshape(2, 3), "step": jnp.asarray(3), "empty": jnp.zeros((0, 4))}
+    saver = Checkpointer(tmp_path / "ck", keep=3)
+    saver.save(1, state, {"n": 1})
+    saver.save(2, {**state, "w": state["w"] * 2}, {"n": 2})
+    saver.close()
+    for f in (tmp_path / "ck" / "2" / "state").rglob("*"):
+        if f.is_file():
+            f.write_bytes(b"garbage")
+    with caplog.at_level(logging.WARNING):
+        restored, meta, step = Checkpointer(tmp_path / "ck").restore(state)
+    assert step == 1 and meta == {"n": 1}
+    np.testing.assert_array_equal(restored["w"], state["w"])
+    assert restored["empty"].shape == (0, 4)
+    assert any("checkpoint 2" in r.getMessage() and "unreadable" in r.getMessage() for r in caplog.records)
+
+
+@pytest.mark.parametrize("broken", ["missing", "truncated"])
+def test_no_readable_checkpoint_gives_none(tmp_path, broken):
+    saver = Checkpointer(tmp_path / "ck")
+    saver.save(1, {"w": jnp.ones(3)}, {})
+    saver.close()
+    for f in (tmp_path / "ck" / "1" / "state").rglob("*"):
+        if f.is_file():
+            f.unlink() if broken == "missing" else f.write_bytes(b"")
+    assert Checkpointer(tmp_path / "ck").restore({"w": jnp.ones(3)}) is None
