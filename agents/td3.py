@@ -38,7 +38,9 @@ class TD3Config:
     policy_delay: int = 2  # critic steps per actor and target step
     policy_noise: float = 0.2  # std of the target policy smoothing noise
     noise_clip: float = 0.5
-    exploration_noise: float = 0.1  # std of the Gaussian noise on the actions while collecting
+    # std of the Gaussian noise on the actions while collecting; larger than the paper's 0.1, which
+    # explores too little to find the sparse reach reward (0.08 success after 30k steps against 0.8)
+    exploration_noise: float = 0.3
     reward_scale: float = 1.0
     normalize_observations: bool = True
     num_chunks: int = 20

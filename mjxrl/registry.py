@@ -43,9 +43,11 @@ ALGOS = Registry("algo")
 
 def _register_builtins() -> None:
     from agents import ppo, sac, td3
+    from envs import brax_env
     from envs.panda import reach
 
     ENVS.register("panda", reach.ReachConfig, reach.PandaReach)
+    ENVS.register("brax", brax_env.BraxConfig, brax_env.BraxEnv)
     ALGOS.register("ppo", ppo.PPOConfig, ppo.make)
     ALGOS.register("sac", sac.SACConfig, sac.make)
     ALGOS.register("td3", td3.TD3Config, td3.make)

@@ -1,0 +1,244 @@
+"""Training speed on the Panda reach env: our PPO/SAC/TD3/DDPG against brax's PPO and SAC trainers.
+
+    python benchmarks/train_throughput.py [--only ppo sac td3 ddpg brax_ppo brax_sac] [--scale gpu|cpu]
+
+Identical work for each pair: the same env (max_speed 0.2, reward joint), the same number of parallel
+envs, the same network sizes (2 x 256 relu), the same update-to-data ratio and batch sizes. Reported
+per trainer: env steps/s of training with compilation apart (ours: chunks after compilation; brax:
+its own `training/sps` of the last epoch, which excludes its first, compiling, epoch), the compile
+time, and the wall time from the start (compilation included) to a success rate of 0.9 and of 0.99
+(ours: the training episodes of a chunk; brax: its evaluation episodes). Writes
+`train_throughput.json` with `"ratios"`: ours over brax for env steps/s, and for time to 0.9.
+"""
+
+import argparse
+import functools
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+import jax  # noqa: E402
+import numpy as np  # noqa: E402
+from common import header, write  # noqa: E402
+
+import envs  # noqa: E402, F401
+from agents import ppo, sac, td3  # noqa: E402
+from agents.evaluation import evaluate  # noqa: E402
+from envs.panda.reach import PandaReach, ReachConfig  # noqa: E402
+from mjxrl import brax_compat  # noqa: E402
+
+THRESHOLDS = (0.9, 0.99)
+HIDDEN = (256, 256)
+
+SCALES = {
+    # (PPO: envs, unroll, minibatches, epochs, steps), (off-policy: envs, batch, updates/step, steps), chunks
+    "gpu": {"ppo": (2048, 32, 4, 4, 30_000_000), "off": (512, 1024, 16, 3_000_000), "chunks": 60},
+    "cpu": {"ppo": (64, 32, 4, 4, 200_000), "off": (16, 128, 2, 20_000), "chunks": 10},
+}
+
+
+def _first_time(curve: list[dict], threshold: float) -> float | None:
+    for point in curve:
+        if point["success"] is not None and point["success"] >= threshold:
+            return point["wall_s"]
+    return None
+
+
+def _final_eval(env, policy, n=256) -> float:
+    episodes = jax.jit(lambda k: evaluate(env, policy, k, n, env.episode_length))(jax.random.PRNGKey(1_000_003))
+    return float(np.mean(episodes["success"]))
+
+
+def run_ours(name: str, learner, env) -> dict:
+    start = time.perf_counter()
+    state = jax.block_until_ready(jax.jit(learner.init)(jax.random.PRNGKey(0)))
+    init_s = time.perf_counter() - start
+    tick = time.perf_counter()
+    chunk = jax.jit(functools.partial(learner.train, iterations=learner.chunk_iterations)).lower(state).compile()
+    compile_s = time.perf_counter() - tick
+    curve, train_s = [], 0.0
+    for _ in range(learner.num_chunks):
+        tick = time.perf_counter()
+        state, metrics = chunk(state)
+        success = float(jax.device_get(metrics["success"]))
+        train_s += time.perf_counter() - tick
+        steps = int(jax.device_get(state.env_steps))
+        curve.append({"env_steps": steps, "wall_s": time.perf_counter() - start, "success": success})
+    trained = learner.iterations * learner.steps_per_iteration
+    final = _final_eval(env, lambda obs, _: learner.policy(state, obs))
+    return {
+        "trainer": f"mjxrl {name}",
+        "env_steps": trained + learner.warmup_steps,
+        "env_steps_per_s": trained / train_s,
+        "compile_s": compile_s,
+        "init_s": init_s,  # includes the off-policy warm-up steps (and their compilation)
+        "total_s": time.perf_counter() - start,
+        "time_to": {str(t): _first_time(curve, t) for t in THRESHOLDS},
+        "final_eval_success": final,
+        "curve": curve,
+    }
+
+
+def run_brax(name: str, env, scale: dict) -> dict:
+    import flax.linen as nn
+
+    brax_compat.install()
+    curve = []
+    start = time.perf_counter()
+
+    def progress(step, metrics):
+        success = metrics.get("eval/episode_success")
+        curve.append(
+            {
+                "env_steps": int(step),
+                "wall_s": time.perf_counter() - start,
+                "success": None if success is None else float(success),
+                "sps": float(metrics.get("training/sps", np.nan)),
+            }
+        )
+
+    common = dict(
+        environment=env,
+        episode_length=env.episode_length,
+        num_evals=scale["chunks"] + 1,
+        num_eval_envs=256,
+        learning_rate=3e-4,
+        discounting=0.99,
+        normalize_observations=True,
+        seed=0,
+        progress_fn=progress,
+    )
+    if name == "brax_ppo":
+        from brax.training.agents.ppo import networks as ppo_networks
+        from brax.training.agents.ppo import train as brax_ppo
+
+        n, unroll, minibatches, epochs, steps = scale["ppo"]
+        factory = functools.partial(
+            ppo_networks.make_ppo_networks,
+            policy_hidden_layer_sizes=HIDDEN,
+            value_hidden_layer_sizes=HIDDEN,
+            activation=nn.relu,
+        )
+        make_policy, params, _ = brax_ppo.train(
+            num_timesteps=steps,
+            num_envs=n,
+            batch_size=n // minibatches,
+            num_minibatches=minibatches,
+            unroll_length=unroll,
+            num_updates_per_batch=epochs,
+            entropy_cost=0.0,
+            clipping_epsilon=0.2,
+            gae_lambda=0.95,
+            max_grad_norm=0.5,
+            network_factory=factory,
+            deterministic_eval=True,
+            **common,
+        )
+    else:
+        from brax.training.agents.sac import networks as sac_networks
+        from brax.training.agents.sac import train as brax_sac
+
+        n, batch, updates, steps = scale["off"]
+        factory = functools.partial(sac_networks.make_sac_networks, hidden_layer_sizes=HIDDEN, activation=nn.relu)
+        make_policy, params, _ = brax_sac.train(
+            num_timesteps=steps,
+            num_envs=n,
+            batch_size=batch,
+            grad_updates_per_step=updates,
+            min_replay_size=10 * n if n >= 512 else 1_000,
+            max_replay_size=max(1_000_000 if n >= 512 else 100_000, 10 * n),
+            tau=0.005,
+            network_factory=factory,
+            deterministic_eval=True,
+            **common,
+        )
+    total_s = time.perf_counter() - start
+    policy = make_policy(params, deterministic=True)
+    final = _final_eval(env, lambda obs, k: jax.vmap(policy)(obs, jax.random.split(k, obs.shape[0]))[0])
+    sps = [p["sps"] for p in curve[2:] if np.isfinite(p["sps"])]
+    first_epoch = curve[1]["wall_s"] - curve[0]["wall_s"] if len(curve) > 1 else None
+    return {
+        "trainer": name.replace("_", " "),
+        "env_steps": curve[-1]["env_steps"] if curve else None,
+        "env_steps_per_s": float(np.median(sps)) if sps else None,
+        "first_epoch_s": first_epoch,  # brax's compilation happens inside its first training epoch
+        "total_s": total_s,
+        "time_to": {str(t): _first_time(curve, t) for t in THRESHOLDS},
+        "final_eval_success": final,
+        "curve": curve,
+    }
+
+
+def build(name: str, scale: dict, env):
+    (pn, unroll, minibatches, epochs, psteps), (on, batch, updates, osteps) = scale["ppo"], scale["off"]
+    chunks = scale["chunks"]
+    if name == "ppo":
+        cfg = ppo.PPOConfig(
+            total_steps=psteps,
+            num_envs=pn,
+            unroll_length=unroll,
+            num_minibatches=minibatches,
+            update_epochs=epochs,
+            num_chunks=chunks,
+        )
+        return ppo.make(cfg, env)
+    off = dict(
+        total_steps=osteps,
+        num_envs=on,
+        batch_size=batch,
+        grad_updates_per_step=updates,
+        learning_starts=10 * on if on >= 512 else 1_000,
+        buffer_size=max(1_000_000 if on >= 512 else 100_000, 10 * on),
+        num_chunks=chunks,
+    )
+    if name == "sac":
+        return sac.make(sac.SACConfig(**off), env)
+    return td3.make((td3.TD3Config if name == "td3" else td3.DDPGConfig)(**off), env)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    names = ["ppo", "brax_ppo", "sac", "brax_sac", "td3", "ddpg"]
+    parser.add_argument("--only", nargs="+", choices=names, default=names)
+    parser.add_argument("--scale", choices=sorted(SCALES), default="gpu")
+    parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--name", default="train_throughput")
+    args = parser.parse_args()
+    scale = SCALES[args.scale]
+    env = PandaReach(ReachConfig())  # max_speed 0.2, reward joint, 50 steps
+    record = header(args.name)
+    record.update(scale=args.scale, settings=scale, env="panda (max_speed 0.2, reward joint)", thresholds=THRESHOLDS)
+    results = {}
+    for name in args.only:
+        results[name] = run_brax(name, env, scale) if name.startswith("brax") else run_ours(name, build(name, scale, env), env)
+        r = results[name]
+        print(
+            f"{r['trainer']:>12}: {r['env_steps_per_s'] or float('nan'):>12,.0f} env steps/s  "
+            f"to 0.9: {r['time_to']['0.9']}  to 0.99: {r['time_to']['0.99']}  final {r['final_eval_success']:.3f}",
+            flush=True,
+        )
+        record["results"] = results
+        write(args.name, record, args.out)  # after every trainer: a crash keeps what was measured
+
+    def ratio(a, b, key):
+        x, y = results.get(a, {}), results.get(b, {})
+        if key == "sps":
+            x, y = x.get("env_steps_per_s"), y.get("env_steps_per_s")
+        else:
+            x, y = x.get("time_to", {}).get("0.9"), y.get("time_to", {}).get("0.9")
+        return x / y if x and y else None
+
+    record["ratios"] = {
+        "ppo_vs_brax": ratio("ppo", "brax_ppo", "sps"),
+        "sac_vs_brax": ratio("sac", "brax_sac", "sps"),
+        "ppo_solve_time_vs_brax": ratio("ppo", "brax_ppo", "time"),
+        "sac_solve_time_vs_brax": ratio("sac", "brax_sac", "time"),
+    }
+    print(f"ratios: {record['ratios']}")
+    print(f"wrote {write(args.name, record, args.out)}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,44 @@
+"""Each algorithm learns an easy reach setting on the CPU: it beats a uniform random policy on the
+same evaluation episodes by a wide margin."""
+
+import jax
+import numpy as np
+import pytest
+
+from agents import ppo, sac, td3
+from agents.evaluation import evaluate
+from envs.panda.reach import PandaReach, ReachConfig
+
+EASY = ReachConfig(max_speed=1.0, distance_threshold=0.1, max_steps=30)
+OFF_POLICY = {"num_envs": 16, "learning_starts": 1_000, "grad_updates_per_step": 2, "batch_size": 128, "num_chunks": 1}
+CASES = {
+    "sac": (sac.make, sac.SACConfig(total_steps=20_000, **OFF_POLICY)),
+    "td3": (td3.make, td3.TD3Config(total_steps=30_000, **OFF_POLICY)),
+    "ddpg": (td3.make, td3.DDPGConfig(total_steps=30_000, **OFF_POLICY)),
+    "ppo": (ppo.make, ppo.PPOConfig(total_steps=200_000, num_envs=64, unroll_length=32, num_chunks=1)),
+}
+
+
+@pytest.fixture(scope="module")
+def easy_env():
+    return PandaReach(EASY)
+
+
+@pytest.fixture(scope="module")
+def random_success(easy_env):
+    n = 128
+    policy = lambda obs, k: jax.random.uniform(k, (n, 7), minval=-1, maxval=1)  # noqa: E731
+    episodes = jax.jit(lambda k: evaluate(easy_env, policy, k, n, EASY.max_steps))(jax.random.PRNGKey(123))
+    return float(np.mean(episodes["success"]))
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_algorithm_learns_easy_reach(name, easy_env, random_success):
+    make, cfg = CASES[name]
+    learner = make(cfg, easy_env)
+    state = jax.jit(learner.init)(jax.random.PRNGKey(0))
+    state, metrics = jax.jit(learner.train, static_argnums=1)(state, learner.iterations)
+    assert all(np.isfinite(float(v)) for v in metrics.values()), metrics
+    run = jax.jit(lambda s, k: evaluate(easy_env, lambda obs, _: learner.policy(s, obs), k, 128, EASY.max_steps))
+    ours = float(np.mean(run(state, jax.random.PRNGKey(123))["success"]))
+    assert ours >= 2 * random_success and ours >= random_success + 0.25, (name, ours, random_success)
