@@ -212,7 +212,9 @@ def main() -> None:
     record.update(scale=args.scale, settings=scale, env="panda (max_speed 0.2, reward joint)", thresholds=THRESHOLDS)
     results = {}
     for name in args.only:
-        results[name] = run_brax(name, env, scale) if name.startswith("brax") else run_ours(name, build(name, scale, env), env)
+        results[name] = (
+            run_brax(name, env, scale) if name.startswith("brax") else run_ours(name, build(name, scale, env), env)
+        )
         r = results[name]
         print(
             f"{r['trainer']:>12}: {r['env_steps_per_s'] or float('nan'):>12,.0f} env steps/s  "

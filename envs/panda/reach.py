@@ -180,6 +180,7 @@ class PandaReach(Env):
         obs = jnp.where(broken, state.obs, self._observation(data, new_info))
         done = done.astype(jnp.float32)
         m = self._metrics(new_info, success.astype(jnp.float32), info["target"], new_info["gripper_pos"])
+        m = {**state.metrics, **m}  # keep keys a wrapper added (brax's trainers add "reward")
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=m, info=new_info)
 
     def _physics(self, data: mjx.Data, velocity: jax.Array) -> mjx.Data:
