@@ -13,6 +13,7 @@ time, and the wall time from the start (compilation included) to a success rate 
 
 import argparse
 import functools
+import json
 import sys
 import time
 from pathlib import Path
@@ -36,6 +37,7 @@ SCALES = {
     # (PPO: envs, unroll, minibatches, epochs, steps), (off-policy: envs, batch, updates/step, steps), chunks
     "gpu": {"ppo": (2048, 32, 4, 4, 30_000_000), "off": (512, 1024, 16, 3_000_000), "chunks": 60},
     "cpu": {"ppo": (64, 32, 4, 4, 200_000), "off": (16, 128, 2, 20_000), "chunks": 10},
+    "smoke": {"ppo": (16, 8, 2, 1, 2_048), "off": (8, 32, 1, 1_600), "chunks": 2},  # does it run at all
 }
 
 
@@ -205,12 +207,21 @@ def main() -> None:
     parser.add_argument("--scale", choices=sorted(SCALES), default="gpu")
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--name", default="train_throughput")
+    parser.add_argument(
+        "--previous", type=Path, default=None, help="a JSON of an earlier call on the same machine to merge with"
+    )
     args = parser.parse_args()
     scale = SCALES[args.scale]
     env = PandaReach(ReachConfig())  # max_speed 0.2, reward joint, 50 steps
     record = header(args.name)
     record.update(scale=args.scale, settings=scale, env="panda (max_speed 0.2, reward joint)", thresholds=THRESHOLDS)
     results = {}
+    if args.previous:
+        previous = json.loads(args.previous.read_text())
+        if previous["device"] != record["device"]:
+            parser.error(f"--previous ran on {previous['device']}, this run on {record['device']}")
+        results.update(previous["results"])
+        record["previous_date"] = previous["date"]
     for name in args.only:
         results[name] = (
             run_brax(name, env, scale) if name.startswith("brax") else run_ours(name, build(name, scale, env), env)
