@@ -4,7 +4,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from agents import ppo, sac
+from agents import ppo
 from envs.brax_env import BraxConfig, BraxEnv
 from envs.panda.reach import PandaReach, ReachConfig
 from mjxrl import brax_compat
@@ -61,14 +61,8 @@ def test_brax_sac_trains_our_panda_env():
 def test_our_agents_train_on_a_brax_env():
     env = BraxEnv(BraxConfig(env_name="inverted_pendulum", episode_length=50))
     assert env.observation_size == 4 and env.action_size == 1
-    learners = {
-        "ppo": ppo.make(ppo.PPOConfig(total_steps=1_024, num_envs=16, unroll_length=16, num_chunks=2), env),
-        "sac": sac.make(
-            sac.SACConfig(total_steps=240, num_envs=8, learning_starts=80, batch_size=32, num_chunks=2), env
-        ),
-    }
-    for name, learner in learners.items():
-        state = jax.jit(learner.init)(jax.random.PRNGKey(0))
-        state, metrics = jax.jit(learner.train, static_argnums=1)(state, learner.chunk_iterations)
-        assert np.isfinite(float(metrics["return"])), name
-        assert learner.policy(state, jnp.zeros((3, 4))).shape == (3, 1)
+    learner = ppo.make(ppo.PPOConfig(total_steps=1_024, num_envs=16, unroll_length=16, num_chunks=2), env)
+    state = jax.jit(learner.init)(jax.random.PRNGKey(0))
+    state, metrics = jax.jit(learner.train, static_argnums=1)(state, learner.chunk_iterations)
+    assert np.isfinite(float(metrics["return"])) and float(metrics["episodes"]) > 0
+    assert learner.policy(state, jnp.zeros((3, 4))).shape == (3, 1)

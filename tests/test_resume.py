@@ -1,6 +1,8 @@
-"""Exact resume: a run stopped at N, resumed (and SIGKILLed, and resumed again) to 2N ends where an
-uninterrupted run to 2N ends; an unreadable newest checkpoint falls back to the previous one."""
+"""The CLI's run directory and exact resume: a run stopped at N, resumed (and SIGKILLed, and resumed
+again) to 2N ends where an uninterrupted run to 2N ends, two seeds at a time; an unreadable newest
+checkpoint falls back to the previous one."""
 
+import csv
 import json
 import logging
 import os
@@ -13,6 +15,7 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 import pytest
+import yaml
 
 from mjxrl.checkpoint import Checkpointer
 
@@ -30,6 +33,7 @@ COMMON = [
     "eval_episodes=16",
     "checkpoint_every=1",
     "seed=5",
+    "seeds=2",
 ]
 
 
@@ -56,6 +60,30 @@ def _saved_steps(run_dir):
     return sorted(int(p.name) for p in directory.iterdir() if p.name.isdigit()) if directory.exists() else []
 
 
+def _check_run_directory(run_dir: Path, progress: str) -> None:
+    """Everything the CLI contract promises in a run directory, for a two-seed run to 640 steps."""
+    config = yaml.safe_load((run_dir / "config.yaml").read_text())
+    assert config["seed"] == 5 and config["seeds"] == 2 and config["algo"]["num_envs"] == 4
+    assert config["env"]["name"] == "panda" and config["algo"]["name"] == "sac"
+    rows = list(csv.DictReader((run_dir / "metrics.csv").open()))
+    assert [int(r["env_steps"]) for r in rows] == list(range(40, 641, 40))
+    assert {"env_steps", "wall_time", "steps_per_second", "return", "success_rate", "critic_loss"} <= set(rows[0])
+    assert {"success_rate_std", "success_rate_seed0", "success_rate_seed1", "return_seed1"} <= set(rows[0])
+    mean = (float(rows[-1]["return_seed0"]) + float(rows[-1]["return_seed1"])) / 2
+    assert float(rows[-1]["return"]) == pytest.approx(mean, rel=1e-6)
+    assert list((run_dir / "tensorboard").glob("events.out.tfevents.*"))
+    assert _saved_steps(run_dir) == [600, 640]  # keep_checkpoints=2
+    result = json.loads((run_dir / "eval.json").read_text())
+    assert result["eval_seed"] == 1_000_003 and result["env_steps"] == 640
+    assert result["random_policy"]["episodes"] == 16 and result["policy"]["seeds"] == 2
+    for summary in (result["policy"], result["random_policy"], result["policy_std"], *result["per_seed"]):
+        assert {"success_rate", "mean_return", "mean_jd", "mean_cd"} <= set(summary)
+    assert len(result["per_seed"]) == 2 and result["per_seed"][0] != result["per_seed"][1], "the seeds differ"
+    per_seed_mean = np.mean([p["mean_return"] for p in result["per_seed"]])
+    assert result["policy"]["mean_return"] == pytest.approx(per_seed_mean)
+    assert "steps 640/640" in progress, progress  # plain progress lines when not on a terminal
+
+
 def test_stop_kill_resume_ends_like_an_uninterrupted_run(tmp_path):
     cache = tmp_path / "jax_cache"
     straight, stopped = tmp_path / "straight", tmp_path / "stopped"
@@ -63,7 +91,7 @@ def test_stop_kill_resume_ends_like_an_uninterrupted_run(tmp_path):
     stopped.mkdir()
     full = ["algo.total_steps=640", "algo.num_chunks=16"]
 
-    _finish(_launch(straight, *full, cache=cache))
+    _check_run_directory(straight, _finish(_launch(straight, *full, cache=cache)))
     _finish(_launch(stopped, "algo.total_steps=160", "algo.num_chunks=4", cache=cache))
     assert _saved_steps(stopped)[-1] == 160
 
@@ -85,6 +113,7 @@ def test_stop_kill_resume_ends_like_an_uninterrupted_run(tmp_path):
     b = json.loads((stopped / "eval.json").read_text())
     assert a["env_steps"] == b["env_steps"] == 640
     assert a["policy"] == b["policy"], (a["policy"], b["policy"])
+    assert a["per_seed"] == b["per_seed"]
     rows = (stopped / "metrics.csv").read_text().strip().splitlines()[1:]
     assert [int(r.split(",")[0]) for r in rows] == list(range(40, 641, 40)), "one row per chunk, none repeated"
 
