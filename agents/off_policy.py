@@ -131,12 +131,13 @@ def make(cfg: Any, env: Env, method: Method) -> Learner:
     """A learner running `method` in the shared loop."""
     warmup_iterations = -(-min(cfg.learning_starts, cfg.total_steps) // cfg.num_envs)
     train_iterations = cfg.total_steps // cfg.num_envs - warmup_iterations
-    if train_iterations < cfg.num_chunks:
+    if train_iterations < 1:
         raise ValueError(
-            f"algo.total_steps={cfg.total_steps} leaves {max(train_iterations, 0)} training iterations of "
-            f"{cfg.num_envs} environment steps after {warmup_iterations * cfg.num_envs} warm-up steps; "
-            f"need at least algo.num_chunks={cfg.num_chunks}"
+            f"algo.total_steps={cfg.total_steps} leaves no training iteration of {cfg.num_envs} environment steps "
+            f"after {warmup_iterations * cfg.num_envs} warm-up steps (algo.learning_starts={cfg.learning_starts}); "
+            f"need algo.total_steps >= {(warmup_iterations + 1) * cfg.num_envs}"
         )
+    chunks = min(cfg.num_chunks, train_iterations)
     setup = _Setup(cfg, env, method)
     return Learner(
         init=functools.partial(_init, setup, warmup_iterations),
@@ -144,6 +145,6 @@ def make(cfg: Any, env: Env, method: Method) -> Learner:
         policy=functools.partial(_policy, setup),
         warmup_steps=warmup_iterations * cfg.num_envs,
         steps_per_iteration=cfg.num_envs,
-        iterations=train_iterations // cfg.num_chunks * cfg.num_chunks,  # whole chunks: one program
-        num_chunks=cfg.num_chunks,
+        iterations=train_iterations // chunks * chunks,  # whole chunks: one program
+        num_chunks=chunks,
     )

@@ -268,17 +268,18 @@ def make(cfg: PPOConfig, env: Env, network: str = "default") -> Learner:
     )
     steps_per_iteration = cfg.num_envs * cfg.unroll_length
     total_iterations = cfg.total_steps // steps_per_iteration
-    if total_iterations < cfg.num_chunks:
+    if total_iterations < 1:
         raise ValueError(
-            f"algo.total_steps={cfg.total_steps} gives {total_iterations} PPO iterations of {steps_per_iteration} "
-            f"environment steps (num_envs x unroll_length); need at least algo.num_chunks={cfg.num_chunks}"
+            f"algo.total_steps={cfg.total_steps} is less than one PPO iteration of {steps_per_iteration} environment "
+            f"steps (algo.num_envs x algo.unroll_length); need algo.total_steps >= {steps_per_iteration}"
         )
+    chunks = min(cfg.num_chunks, total_iterations)
     return Learner(
         init=functools.partial(_init, setup),
         train=functools.partial(_train_chunk, setup),
         policy=functools.partial(_policy, setup),
         warmup_steps=0,
         steps_per_iteration=steps_per_iteration,
-        iterations=total_iterations // cfg.num_chunks * cfg.num_chunks,  # whole chunks: one program
-        num_chunks=cfg.num_chunks,
+        iterations=total_iterations // chunks * chunks,  # whole chunks: one program
+        num_chunks=chunks,
     )
