@@ -28,6 +28,21 @@ class Method(NamedTuple):
     act: Callable[[Any, jax.Array], jax.Array]  # deterministic action (learning, obs [B, O]) -> [B, A]
 
 
+def check_config(cfg: Any) -> None:
+    """The checks every off-policy config needs (the loop's own keys); ValueError names the key."""
+    for name in ("total_steps", "num_envs", "grad_updates_per_step", "batch_size", "buffer_size", "num_chunks"):
+        if getattr(cfg, name) <= 0:
+            raise ValueError(f"algo.{name} must be > 0, got {getattr(cfg, name)!r}")
+    if cfg.learning_starts < 0:
+        raise ValueError(f"algo.learning_starts must be >= 0, got {cfg.learning_starts!r}")
+    if not 0.0 <= cfg.discount <= 1.0:
+        raise ValueError(f"algo.discount must be in [0, 1], got {cfg.discount!r}")
+    if not 0.0 < cfg.tau <= 1.0:
+        raise ValueError(f"algo.tau must be in (0, 1], got {cfg.tau!r}")
+    if cfg.buffer_size < cfg.num_envs:
+        raise ValueError(f"algo.buffer_size must be >= algo.num_envs ({cfg.num_envs}), got {cfg.buffer_size}")
+
+
 class TrainState(NamedTuple):
     learning: Any
     obs_stats: normalizer.RunningStats

@@ -42,19 +42,9 @@ class SACConfig:
     num_chunks: int = 20  # training is cut into this many jitted chunks (progress, logs, checkpoints)
 
     def __post_init__(self):
-        for name in ("total_steps", "num_envs", "grad_updates_per_step", "batch_size", "buffer_size", "num_chunks"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"algo.{name} must be > 0, got {getattr(self, name)!r}")
-        if self.learning_starts < 0:
-            raise ValueError(f"algo.learning_starts must be >= 0, got {self.learning_starts!r}")
-        if not 0.0 <= self.discount <= 1.0:
-            raise ValueError(f"algo.discount must be in [0, 1], got {self.discount!r}")
-        if not 0.0 < self.tau <= 1.0:
-            raise ValueError(f"algo.tau must be in (0, 1], got {self.tau!r}")
+        off_policy.check_config(self)
         if self.learning_rate <= 0 or self.init_alpha <= 0:
             raise ValueError("algo.learning_rate and algo.init_alpha must be > 0")
-        if self.buffer_size < self.num_envs:
-            raise ValueError(f"algo.buffer_size must be >= algo.num_envs ({self.num_envs}), got {self.buffer_size}")
 
 
 # ---------------------------------------------------------------------------------------------

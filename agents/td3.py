@@ -46,21 +46,11 @@ class TD3Config:
     num_chunks: int = 20
 
     def __post_init__(self):
-        for name in ("total_steps", "num_envs", "grad_updates_per_step", "batch_size", "buffer_size", "num_chunks"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"algo.{name} must be > 0, got {getattr(self, name)!r}")
-        if self.learning_starts < 0:
-            raise ValueError(f"algo.learning_starts must be >= 0, got {self.learning_starts!r}")
-        if not 0.0 <= self.discount <= 1.0:
-            raise ValueError(f"algo.discount must be in [0, 1], got {self.discount!r}")
-        if not 0.0 < self.tau <= 1.0:
-            raise ValueError(f"algo.tau must be in (0, 1], got {self.tau!r}")
+        off_policy.check_config(self)
         if self.num_critics < 1 or self.policy_delay < 1:
             raise ValueError("algo.num_critics and algo.policy_delay must be >= 1")
         if min(self.policy_noise, self.noise_clip, self.exploration_noise) < 0 or self.learning_rate <= 0:
             raise ValueError("algo.policy_noise, noise_clip and exploration_noise must be >= 0, learning_rate > 0")
-        if self.buffer_size < self.num_envs:
-            raise ValueError(f"algo.buffer_size must be >= algo.num_envs ({self.num_envs}), got {self.buffer_size}")
 
 
 @dataclasses.dataclass(frozen=True)
