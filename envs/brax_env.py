@@ -27,26 +27,26 @@ class BraxConfig:
             raise ValueError(f"env.episode_length must be > 0, got {self.episode_length!r}")
 
 
+class _EpisodeReturn(Wrapper):
+    """The return so far in `metrics["return"]`; inside `EpisodeWrapper`, which then sees the key."""
+
+    def reset(self, rng) -> State:
+        state = self.env.reset(rng)
+        return state.replace(metrics={**state.metrics, "return": jnp.zeros(())})
+
+    def step(self, state: State, action) -> State:
+        nstate = self.env.step(state, action)
+        return nstate.replace(metrics={**nstate.metrics, "return": state.metrics["return"] + nstate.reward})
+
+
 class BraxEnv(Wrapper):
     """A brax env with a time limit and the episode return in `metrics["return"]`."""
 
     def __init__(self, config: BraxConfig = BraxConfig()):
         self.config = config
         env = brax_envs.get_environment(config.env_name, backend=config.backend)
-        super().__init__(EpisodeWrapper(env, config.episode_length, action_repeat=1))
+        super().__init__(EpisodeWrapper(_EpisodeReturn(env), config.episode_length, action_repeat=1))
 
     @property
     def episode_length(self) -> int:
         return self.config.episode_length
-
-    def reset(self, rng) -> State:
-        state = self.env.reset(rng)
-        state.info["return"] = jnp.zeros(())
-        state.info["episode_metrics"]["return"] = jnp.zeros(())
-        return state.replace(metrics={**state.metrics, "return": jnp.zeros(())})
-
-    def step(self, state: State, action) -> State:
-        nstate = self.env.step(state, action)
-        ret = state.info["return"] + nstate.reward
-        nstate.info["return"] = ret
-        return nstate.replace(metrics={**nstate.metrics, "return": ret})

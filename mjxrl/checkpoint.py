@@ -1,6 +1,7 @@
 """Orbax checkpoints of the full training state, with fallback past unreadable ones."""
 
 import logging
+import math
 from pathlib import Path
 from typing import Any
 
@@ -71,8 +72,4 @@ def _unpack(template: Any, packed: dict) -> Any:
 
 
 def _size(leaf: Any) -> int:
-    shape = getattr(leaf, "shape", ())
-    size = 1
-    for n in shape:
-        size *= n
-    return size
+    return math.prod(getattr(leaf, "shape", ()))
