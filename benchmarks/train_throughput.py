@@ -202,6 +202,25 @@ def build(name: str, scale: dict, env):
     return td3.make((td3.TD3Config if name == "td3" else td3.DDPGConfig)(**off), env)
 
 
+def _ratios(results: dict) -> dict:
+    """Ours over brax's: env steps/s, and wall time to a success rate of 0.9 (null where either lacks it)."""
+
+    def ratio(a, b, key):
+        x, y = results.get(a, {}), results.get(b, {})
+        if key == "sps":
+            x, y = x.get("env_steps_per_s"), y.get("env_steps_per_s")
+        else:
+            x, y = x.get("time_to", {}).get("0.9"), y.get("time_to", {}).get("0.9")
+        return x / y if x and y else None
+
+    return {
+        "ppo_vs_brax": ratio("ppo", "brax_ppo", "sps"),
+        "sac_vs_brax": ratio("sac", "brax_sac", "sps"),
+        "ppo_solve_time_vs_brax": ratio("ppo", "brax_ppo", "time"),
+        "sac_solve_time_vs_brax": ratio("sac", "brax_sac", "time"),
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     names = ["ppo", "brax_ppo", "sac", "brax_sac", "td3", "ddpg"]
@@ -235,22 +254,9 @@ def main() -> None:
             flush=True,
         )
         record["results"] = results
+        record["ratios"] = _ratios(results)
         write(args.name, record, args.out)  # after every trainer: a crash keeps what was measured
 
-    def ratio(a, b, key):
-        x, y = results.get(a, {}), results.get(b, {})
-        if key == "sps":
-            x, y = x.get("env_steps_per_s"), y.get("env_steps_per_s")
-        else:
-            x, y = x.get("time_to", {}).get("0.9"), y.get("time_to", {}).get("0.9")
-        return x / y if x and y else None
-
-    record["ratios"] = {
-        "ppo_vs_brax": ratio("ppo", "brax_ppo", "sps"),
-        "sac_vs_brax": ratio("sac", "brax_sac", "sps"),
-        "ppo_solve_time_vs_brax": ratio("ppo", "brax_ppo", "time"),
-        "sac_solve_time_vs_brax": ratio("sac", "brax_sac", "time"),
-    }
     print(f"ratios: {record['ratios']}")
     print(f"wrote {write(args.name, record, args.out)}")
 
