@@ -59,7 +59,7 @@ def step(env: Env, state: State, action: jax.Array, key: jax.Array) -> tuple[Sta
     return auto_reset(env, next_state, key), transition
 
 
-EPISODE_KEYS = ("return", "success", "steps", "jd", "cd", "oc")
+EPISODE_KEYS = ("return", "success", "steps", "jd", "cd", "oc", "collisions")
 
 
 def episode_sums(state: State) -> dict[str, jax.Array]:

@@ -47,6 +47,8 @@ def _register_builtins() -> None:
     from envs.panda import reach
 
     ENVS.register("panda", reach.ReachConfig, reach.PandaReach)
+    for name in reach.SCENE_ENVS:
+        ENVS.register(name, reach.scene_config(name), reach.PandaReach)
     ENVS.register("brax", brax_env.BraxConfig, brax_env.BraxEnv)
     ALGOS.register("ppo", ppo.PPOConfig, ppo.make)
     ALGOS.register("sac", sac.SACConfig, sac.make)

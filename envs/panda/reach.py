@@ -8,6 +8,12 @@ boost f(p) on success, with f one of
   cartes: c - CD(p)    orient: c - OC(p)
 (p the episode's path so far, c = `boost`).
 
+Obstacles (`env.scene`, see `envs/panda/scene.py`) and the robot's own links are checked with the
+shared collision model (`mjxrl.geometry.collision`) after every control step: a collision adds
+`collision_reward` (thesis: -1000) and, with `collision_ends`, ends the episode. Obstacles take no
+part in the MJX physics (the arm is not pushed back by them); the penalty and the episode's end are
+how the task knows them, as in the thesis. Sampled obstacle parameters are part of the observation.
+
 Physics is MJX: each control step ramps the velocity servos from the previous command to the new one
 over `ctrl_dt / sim_dt` physics steps. The command is clipped so that no joint can be carried past
 its limit within one control period, which is why the model's limit constraints are disabled.
@@ -23,8 +29,9 @@ from brax.envs.base import Env, State
 from mujoco import mjx
 
 from envs.panda import MODEL_PATH
+from envs.panda import scene as scenes
 from mjxrl import metrics
-from mjxrl.geometry import panda
+from mjxrl.geometry import collision, panda
 
 REWARDS = ("const", "joint", "cartes", "orient")
 
@@ -43,6 +50,12 @@ class ReachConfig:
     target_range: float = 0.5  # rad; targets are the gripper at home + U(-r, r) per joint
     ctrl_dt: float = 0.05  # s per control step
     sim_dt: float = 0.01  # s per physics step
+    scene: str = "none"  # a built-in scene (none, cuboid, pole, wall, stick, poles) or a scene .yaml file
+    collision_reward: float = -1000.0  # added on every step in collision (thesis: -1000)
+    collision_ends: bool = True  # a collision ends the episode
+    self_collision: bool = True  # collisions of the arm with itself count too
+    clearance_obs: bool = False  # observe each link's distance to the nearest obstacle (9 values)
+    target_tries: int = 64  # candidate targets per reset; the first reachable collision-free one is used
 
     def __post_init__(self):
         _check(0.0 < self.max_speed <= 1.0, "env.max_speed must be in (0, 1]", self.max_speed)
@@ -53,12 +66,32 @@ class ReachConfig:
         _check(self.reset_actions >= 0, "env.reset_actions must be >= 0", self.reset_actions)
         _check(self.target_range >= 0, "env.target_range must be >= 0", self.target_range)
         _check(self.sim_dt > 0, "env.sim_dt must be > 0", self.sim_dt)
+        _check(self.target_tries >= 1, "env.target_tries must be >= 1", self.target_tries)
+        scenes.load(self.scene)  # raises one clear line for a bad scene
         ratio = self.ctrl_dt / self.sim_dt
         _check(
             ratio >= 1 and abs(ratio - round(ratio)) < 1e-6,
             "env.ctrl_dt must be a positive multiple of env.sim_dt",
             self.ctrl_dt,
         )
+
+
+# The obstacle scenes as envs of their own: env=panda_<scene>. Longer episodes (ways round an obstacle
+# are longer); the wall's targets lie in a small region behind it, so more candidates are drawn.
+SCENE_ENVS = {
+    "panda_cuboid": {"scene": "cuboid", "max_steps": 100},
+    "panda_pole": {"scene": "pole", "max_steps": 100},
+    "panda_wall": {"scene": "wall", "max_steps": 100, "target_range": 0.7, "target_tries": 256},
+    "panda_stick": {"scene": "stick", "max_steps": 100},
+    "panda_poles": {"scene": "poles", "max_steps": 100},
+}
+
+
+def scene_config(env_name: str) -> type:
+    """The ReachConfig subclass of `env_name` in SCENE_ENVS: the same keys, other defaults."""
+    fields = [(k, type(v), dataclasses.field(default=v)) for k, v in SCENE_ENVS[env_name].items()]
+    name = "".join(part.title() for part in env_name.split("_")) + "Config"
+    return dataclasses.make_dataclass(name, fields, bases=(ReachConfig,), frozen=True)
 
 
 def _check(ok: bool, message: str, value: Any) -> None:
@@ -77,14 +110,20 @@ def load_model(sim_dt: float) -> mujoco.MjModel:
 class PandaReach(Env):
     """Reach task for one arm; `jax.vmap` it over environments.
 
-    Observation [30]: target t (3, m), joint angles (7, rad), joint velocities over their limits (7),
-    gripper position g (3, m), t - g (3, m), previous action (7). Action [7] in [-1, 1].
-    `state.metrics` holds the running episode values (success, steps, JD, CD, OC, return, distance);
-    on a step with `done` they are the finished episode's values.
+    Observation [30 + V (+ 9)]: target t (3, m), joint angles (7, rad), joint velocities over their
+    limits (7), gripper position g (3, m), t - g (3, m), previous action (7), then the scene's V
+    sampled obstacle parameters and, with `clearance_obs`, each link's distance to the nearest
+    obstacle (m, clipped to 1). Action [7] in [-1, 1].
+    `state.metrics` holds the running episode values (success, steps, JD, CD, OC, return, distance,
+    collisions = steps in collision); on a step with `done` they are the finished episode's values.
     """
+
+    WALK_TRIES = 2  # candidate start walks per reset; the first collision-free one is used
+    COLLISION_TRIES = 8  # candidate targets per reset checked for collisions
 
     def __init__(self, config: ReachConfig = ReachConfig()):
         self.config = config
+        self.scene = scenes.load(config.scene)
         self.mj_model = load_model(config.sim_dt)
         self.sys = mjx.put_model(self.mj_model)
         self._data0 = mjx.make_data(self.mj_model)
@@ -93,7 +132,7 @@ class PandaReach(Env):
 
     @property
     def observation_size(self) -> int:
-        return 30
+        return 30 + self.scene.num_variables + (collision.NUM_FRAMES if self.config.clearance_obs else 0)
 
     @property
     def action_size(self) -> int:
@@ -111,21 +150,58 @@ class PandaReach(Env):
     def dt(self) -> float:
         return self.config.ctrl_dt
 
-    def reset(self, rng: jax.Array) -> State:
+    def _clearance(self, q: jax.Array, obstacles: collision.Obstacles) -> jax.Array:
+        return collision.clearance(q, obstacles, self.config.self_collision)
+
+    def sample_problem(self, key: jax.Array) -> dict:
+        """A configuration of the task: the episode's obstacles, their observed parameters, a target.
+
+        Targets are the gripper position of a random joint vector (home + U(-r, r) per joint) that
+        is collision-free and, where the scene names a target region, puts the gripper inside it.
+        Of `target_tries` candidates, the first `COLLISION_TRIES` inside the region are checked for
+        collisions and the first free one is used (the last candidate if none qualifies).
+        """
         cfg = self.config
-        rng, key_walk, key_target = jax.random.split(rng, 3)
-        walk = jax.random.uniform(key_walk, (cfg.reset_actions, 7), minval=-1.0, maxval=1.0)
-        q = jnp.asarray(panda.HOME, jnp.float32)
-        for step in walk * self._speed * cfg.ctrl_dt:
-            q = jnp.clip(q + step, panda.Q_MIN, panda.Q_MAX)
-        q_goal = panda.HOME + jax.random.uniform(key_target, (7,), minval=-1.0, maxval=1.0) * cfg.target_range
-        target = panda.gripper_pose(jnp.clip(q_goal, panda.Q_MIN, panda.Q_MAX).astype(jnp.float32)).pos
+        key_obstacles, key_target = jax.random.split(key)
+        obstacles, variables = self.scene.sample(key_obstacles)
+        offsets = jax.random.uniform(key_target, (cfg.target_tries, 7), minval=-1.0, maxval=1.0)
+        q_goal = jnp.clip(panda.HOME + offsets * cfg.target_range, panda.Q_MIN, panda.Q_MAX).astype(jnp.float32)
+        targets = jax.vmap(lambda q: panda.gripper_pose(q).pos)(q_goal)
+        inside = jnp.ones(cfg.target_tries, bool)
+        if self.scene.target_low is not None:
+            inside = jnp.all((targets >= self.scene.target_low) & (targets <= self.scene.target_high), axis=-1)
+        tries = min(self.COLLISION_TRIES, cfg.target_tries)
+        first = jnp.argsort(~inside, stable=True)[:tries]  # candidates inside the region come first
+        ok = inside[first] & jax.vmap(lambda q: self._clearance(q, obstacles) >= 0.0)(q_goal[first])
+        pick = jnp.where(jnp.any(ok), first[jnp.argmax(ok)], cfg.target_tries - 1)
+        return {"obstacles": obstacles, "scene_obs": variables, "target": targets[pick], "goal_q": q_goal[pick]}
+
+    def start_configuration(self, key: jax.Array, obstacles: collision.Obstacles) -> jax.Array:
+        """Home, then `reset_actions` random actions (kinematically); the first of a few collision-free walks."""
+        cfg = self.config
+        walk = jax.random.uniform(key, (self.WALK_TRIES, cfg.reset_actions, 7), minval=-1.0, maxval=1.0)
+        q = jnp.broadcast_to(jnp.asarray(panda.HOME, jnp.float32), (self.WALK_TRIES, 7))
+        for i in range(cfg.reset_actions):
+            q = jnp.clip(q + walk[:, i] * self._speed * cfg.ctrl_dt, panda.Q_MIN, panda.Q_MAX)
+        ok = jax.vmap(lambda q: self._clearance(q, obstacles) >= 0.0)(q)
+        home = jnp.asarray(panda.HOME, jnp.float32)
+        return jnp.where(jnp.any(ok), q[jnp.argmax(ok)], home)
+
+    def reset(self, rng: jax.Array) -> State:
+        rng, key_problem, key_start = jax.random.split(rng, 3)
+        return self.reset_to(self.sample_problem(key_problem), key_start, rng)
+
+    def reset_to(self, problem: dict, key_start: jax.Array, rng: jax.Array | None = None) -> State:
+        """An episode of the configuration `problem` (from `sample_problem`), its start walk from `key_start`."""
+        q = self.start_configuration(key_start, problem["obstacles"])
         data = self._data0.replace(qpos=q, qvel=jnp.zeros(7), ctrl=jnp.zeros(7))
         pose = panda.gripper_pose(q)
         zero = jnp.zeros(())
         info = {
-            "rng": rng,
-            "target": target,
+            "rng": key_start if rng is None else rng,
+            "target": problem["target"],
+            "obstacles": problem["obstacles"],
+            "scene_obs": problem["scene_obs"],
             "prev_action": jnp.zeros(7),
             "gripper_pos": pose.pos,
             "gripper_quat": pose.quat,
@@ -134,10 +210,11 @@ class PandaReach(Env):
             "cd": zero,
             "oc": zero,
             "return": zero,
+            "collisions": zero,
             "truncation": zero,
         }
         obs = self._observation(data, info)
-        return State(data, obs, zero, zero, self._metrics(info, zero, target, pose.pos), info)
+        return State(data, obs, zero, zero, self._metrics(info, zero, problem["target"], pose.pos), info)
 
     def step(self, state: State, action: jax.Array) -> State:
         cfg = self.config
@@ -151,16 +228,19 @@ class PandaReach(Env):
         oc = info["oc"] + metrics.orientation_step(info["gripper_quat"], pose.quat)
         steps = info["episode_steps"] + 1
         distance = jnp.linalg.norm(info["target"] - pose.pos)
-        success = distance <= cfg.distance_threshold
+        collided = self._clearance(data.qpos, info["obstacles"]) < 0.0
+        success = (distance <= cfg.distance_threshold) & ~collided
         boost = {"const": 0.0, "joint": jd, "cartes": cd, "orient": oc}[cfg.reward]
         reward = jnp.where(success, cfg.boost - boost, -cfg.step_penalty)
+        reward = reward + jnp.where(collided, cfg.collision_reward, 0.0)
 
         broken = ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
         reward = jnp.where(broken, 0.0, reward)
         success = success & ~broken
+        collided = collided & ~broken
         timeout = steps >= cfg.max_steps
-        done = success | timeout | broken
-        truncation = (timeout | broken) & ~success
+        done = success | timeout | broken | (collided & cfg.collision_ends)
+        truncation = (timeout | broken) & ~success & ~(collided & cfg.collision_ends)
 
         new_info = {
             **info,
@@ -172,6 +252,7 @@ class PandaReach(Env):
             "cd": cd,
             "oc": oc,
             "return": info["return"] + reward,
+            "collisions": info["collisions"] + collided,
             "truncation": truncation.astype(jnp.float32),
         }
         # A broken state keeps its last finite values; it is reset at the episode boundary.
@@ -202,9 +283,11 @@ class PandaReach(Env):
 
     def _observation(self, data: mjx.Data, info: dict) -> jax.Array:
         target, gripper = info["target"], info["gripper_pos"]
-        return jnp.concatenate(
-            [target, data.qpos, data.qvel / panda.VEL_LIMIT, gripper, target - gripper, info["prev_action"]]
-        ).astype(jnp.float32)
+        parts = [target, data.qpos, data.qvel / panda.VEL_LIMIT, gripper, target - gripper, info["prev_action"]]
+        parts.append(info["scene_obs"])
+        if self.config.clearance_obs:
+            parts.append(jnp.minimum(collision.frame_clearances(data.qpos, info["obstacles"]), 1.0))
+        return jnp.concatenate(parts).astype(jnp.float32)
 
     @staticmethod
     def _metrics(info: dict, success: jax.Array, target: jax.Array, gripper: jax.Array) -> dict:
@@ -215,5 +298,6 @@ class PandaReach(Env):
             "cd": info["cd"],
             "oc": info["oc"],
             "return": info["return"],
+            "collisions": info["collisions"],
             "distance": jnp.linalg.norm(target - gripper),
         }
