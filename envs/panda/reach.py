@@ -118,8 +118,8 @@ class PandaReach(Env):
     collisions = steps in collision); on a step with `done` they are the finished episode's values.
     """
 
-    WALK_TRIES = 2  # candidate start walks per reset; the first collision-free one is used
-    COLLISION_TRIES = 8  # candidate targets per reset checked for collisions
+    WALK_TRIES = 1  # candidate start walks per reset; the first collision-free one is used
+    COLLISION_TRIES = 4  # candidate targets per reset checked for collisions
 
     def __init__(self, config: ReachConfig = ReachConfig()):
         self.config = config
@@ -164,20 +164,22 @@ class PandaReach(Env):
         cfg = self.config
         key_obstacles, key_target = jax.random.split(key)
         obstacles, variables = self.scene.sample(key_obstacles)
-        offsets = jax.random.uniform(key_target, (cfg.target_tries, 7), minval=-1.0, maxval=1.0)
+        tries = min(self.COLLISION_TRIES, cfg.target_tries)
+        draws = cfg.target_tries if self.scene.target_low is not None else tries
+        offsets = jax.random.uniform(key_target, (draws, 7), minval=-1.0, maxval=1.0)
         q_goal = jnp.clip(panda.HOME + offsets * cfg.target_range, panda.Q_MIN, panda.Q_MAX).astype(jnp.float32)
         targets = jax.vmap(lambda q: panda.gripper_pose(q).pos)(q_goal)
-        inside = jnp.ones(cfg.target_tries, bool)
+        inside = jnp.ones(draws, bool)
         if self.scene.target_low is not None:
             inside = jnp.all((targets >= self.scene.target_low) & (targets <= self.scene.target_high), axis=-1)
-        tries = min(self.COLLISION_TRIES, cfg.target_tries)
-        first = jnp.argsort(~inside, stable=True)[:tries]  # candidates inside the region come first
+        # the first `tries` candidates inside the region (padded with the last candidate)
+        (first,) = jnp.nonzero(inside, size=tries, fill_value=draws - 1)
         ok = inside[first] & jax.vmap(lambda q: self._clearance(q, obstacles) >= 0.0)(q_goal[first])
-        pick = jnp.where(jnp.any(ok), first[jnp.argmax(ok)], cfg.target_tries - 1)
+        pick = jnp.where(jnp.any(ok), first[jnp.argmax(ok)], draws - 1)
         return {"obstacles": obstacles, "scene_obs": variables, "target": targets[pick], "goal_q": q_goal[pick]}
 
     def start_configuration(self, key: jax.Array, obstacles: collision.Obstacles) -> jax.Array:
-        """Home, then `reset_actions` random actions (kinematically); the first of a few collision-free walks."""
+        """Home, then `reset_actions` random actions (kinematically); home itself if that collides."""
         cfg = self.config
         walk = jax.random.uniform(key, (self.WALK_TRIES, cfg.reset_actions, 7), minval=-1.0, maxval=1.0)
         q = jnp.broadcast_to(jnp.asarray(panda.HOME, jnp.float32), (self.WALK_TRIES, 7))

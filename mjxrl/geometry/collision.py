@@ -15,10 +15,8 @@ boxes (centre, half extents), spheres (centre, radius), capsules (end points, ra
 height (`-inf` for none). Signed distances are exact for each sphere of the robot against each
 primitive: negative inside.
 
-Self collision is checked on the MJCF's capsules themselves (exact segment-to-segment distances):
-pairs of capsules on links that are not adjacent in the chain, less the link pairs whose capsules
-overlap in every sampled configuration (the joints' housings, as in MoveIt's "always in collision"
-matrix).
+Self collision is checked on the MJCF's capsules themselves (exact segment-to-segment distances)
+for the pairs of `SELF_PAIRS`.
 """
 
 from functools import cache
@@ -103,6 +101,7 @@ def robot_capsules() -> list[tuple[int, np.ndarray, np.ndarray, float, str]]:
 def robot_spheres() -> RobotSpheres:
     """The sphere cover, built once from the MJCF's capsules."""
     capsules = robot_capsules()
+    names = [c[4] for c in capsules]
     frame, local, radius, capsule = [], [], [], []
     for i, (f, a, b, r, _) in enumerate(capsules):
         centres, radii = _capsule_spheres(a, b, r)
@@ -118,50 +117,50 @@ def robot_spheres() -> RobotSpheres:
         capsule_frame=np.array([c[0] for c in capsules]),
         capsule_ends=np.array([[c[1], c[2]] for c in capsules]),
         capsule_radius=np.array([c[3] for c in capsules]),
-        self_pairs=np.zeros((0, 2), np.int64),
+        self_pairs=np.array([[names.index(a), names.index(b)] for a, b in SELF_PAIRS]),
     )
-    return model._replace(self_pairs=_self_pairs(model))
+    return model
 
 
-def _self_pairs(model: RobotSpheres, samples: int = 4000) -> np.ndarray:
-    """Capsule pairs on non-adjacent frames, less the frame pairs that overlap in every sampled pose."""
-    i, j = np.triu_indices(len(model.capsule_radius), k=1)
-    fi, fj = model.capsule_frame[i], model.capsule_frame[j]
-    keep = np.abs(fi - fj) >= 2
-    i, j = i[keep], j[keep]
-    rng = np.random.default_rng(0)
-    qs = rng.uniform(panda.Q_MIN, panda.Q_MAX, (samples, 7)).astype(np.float32)
-    with jax.ensure_compile_time_eval():  # also when first called inside a traced function
-        ends = np.asarray(jax.jit(jax.vmap(lambda q: _capsule_ends(q, model)))(qs))  # [N, C, 2, 3]
-        gap = np.asarray(
-            jax.jit(jax.vmap(jax.vmap(segment_distance)))(ends[:, i, 0], ends[:, i, 1], ends[:, j, 0], ends[:, j, 1])
-        )
-    gap = gap - model.capsule_radius[i] - model.capsule_radius[j]
-    frame_pair = fi[keep] * NUM_FRAMES + fj[keep]
-    always = np.zeros(len(i), bool)
-    for fp in np.unique(frame_pair):
-        sel = frame_pair == fp
-        # a frame pair is structural when some of its capsules overlap in every sampled pose
-        always[sel] = np.all(np.any(gap[:, sel] < 0, axis=1))
-    return np.stack([i[~always], j[~always]], axis=1)
+# Capsule pairs checked for self collision (MoveIt's practice, as in an SRDF): pairs on links that
+# are not adjacent in the chain, less those overlapping in every configuration (the base with link2)
+# and those that never come within 3 cm of each other over 100 000 uniformly random configurations
+# within the joint limits. tests/test_collision.py re-samples both claims.
+SELF_PAIRS = (
+    *(("link0_c", b) for b in ("link3_c", "link5_c", "link5_c2", "link6_c", "link6_c2", "link7_c")),
+    *(("link0_c", b) for b in ("hand_c", "finger_left_c", "finger_right_c")),
+    *(("link1_c", b) for b in ("link3_c", "link5_c", "link5_c2", "link6_c", "link6_c2", "link7_c")),
+    *(("link1_c", b) for b in ("hand_c", "finger_left_c", "finger_right_c")),
+    *(("link2_c", b) for b in ("link5_c", "link5_c2", "link6_c", "link6_c2", "link7_c")),
+    *(("link2_c", b) for b in ("hand_c", "finger_left_c", "finger_right_c")),
+    *(("link3_c", b) for b in ("link5_c2", "hand_c", "finger_left_c", "finger_right_c")),
+    *(("link5_c", b) for b in ("link7_c", "hand_c", "finger_left_c", "finger_right_c")),
+    ("link5_c2", "link7_c"),
+    ("link5_c2", "hand_c"),
+)
+
+
+def _dot(x: jax.Array, y: jax.Array) -> jax.Array:
+    return x[..., 0] * y[..., 0] + x[..., 1] * y[..., 1] + x[..., 2] * y[..., 2]
 
 
 def segment_distance(p0: jax.Array, p1: jax.Array, q0: jax.Array, q1: jax.Array) -> jax.Array:
-    """Exact distance between the segments p0-p1 and q0-q1 ([3] each), also when parallel or points.
+    """Exact distance between segments p0-p1 and q0-q1 (`[..., 3]` each), also when parallel or points.
 
     Closest points as in Ericson, Real-Time Collision Detection (2005), section 5.1.9, written
     without branches: the clamped parameter of one segment, then the other's, then the first again.
     """
     d1, d2, r = p1 - p0, q1 - q0, p0 - q0
-    a, e, f = jnp.dot(d1, d1), jnp.dot(d2, d2), jnp.dot(d2, r)
-    c, b = jnp.dot(d1, r), jnp.dot(d1, d2)
+    a, e, f = _dot(d1, d1), _dot(d2, d2), _dot(d2, r)
+    c, b = _dot(d1, r), _dot(d1, d2)
     eps = 1e-12
     denom = a * e - b * b
     s = jnp.where(denom > eps * jnp.maximum(a * e, eps), jnp.clip((b * f - c * e) / jnp.maximum(denom, eps), 0, 1), 0.0)
     t = jnp.where(e > eps, (b * s + f) / jnp.maximum(e, eps), 0.0)
     t_clamped = jnp.clip(t, 0.0, 1.0)
     s = jnp.where(t == t_clamped, s, jnp.where(a > eps, jnp.clip((b * t_clamped - c) / jnp.maximum(a, eps), 0, 1), 0.0))
-    return jnp.linalg.norm((p0 + s * d1) - (q0 + t_clamped * d2))
+    gap = (p0 + s[..., None] * d1) - (q0 + t_clamped[..., None] * d2)
+    return jnp.sqrt(_dot(gap, gap))
 
 
 def _frames(q: jax.Array):
@@ -173,23 +172,24 @@ def _frames(q: jax.Array):
     return [(eye, [0.0, 0.0, 0.0]), *chain[:7], hand]
 
 
+def _point_scalars(q: jax.Array, frame: np.ndarray, local: np.ndarray) -> list[list]:
+    """World coordinates of points `local [N, 3]` fixed in robot frames `frame [N]`: N lists of 3 scalars.
+
+    Written on scalars like the kinematics (no gathers, no small matrix products), so a whole
+    collision check compiles into a few fused elementwise kernels.
+    """
+    frames = _frames(q)
+    out = []
+    for f, p in zip(frame, local, strict=True):
+        rot, pos = frames[int(f)]
+        xyz = [panda._sum(pos[k], *(panda._mul(rot[k][m], float(p[m])) for m in range(3))) for k in range(3)]
+        out.append([jnp.broadcast_to(jnp.asarray(x, q.dtype), q.shape[:-1]) for x in xyz])
+    return out
+
+
 def _transform(q: jax.Array, frame: np.ndarray, local: np.ndarray) -> jax.Array:
-    """World positions [N, 3] of points `local [N, 3]` fixed in robot frames `frame [N]`, in that order."""
-    out, order = [], []
-    for f, (rot, pos) in enumerate(_frames(q)):
-        idx = np.nonzero(frame == f)[0]
-        if len(idx) == 0:
-            continue
-        order.append(idx)
-        local_f = local[idx]
-        xyz = [
-            panda._sum(pos[k], *(panda._mul(rot[k][m], jnp.asarray(local_f[:, m], q.dtype)) for m in range(3)))
-            for k in range(3)
-        ]
-        n = len(idx)
-        out.append(jnp.stack([jnp.broadcast_to(jnp.asarray(x, q.dtype), (n,)) for x in xyz], axis=-1))
-    inverse = np.argsort(np.concatenate(order))
-    return jnp.concatenate(out)[inverse]
+    """World positions [N, 3] of points `local [N, 3]` fixed in robot frames `frame [N]`."""
+    return jnp.stack([jnp.stack(p, axis=-1) for p in _point_scalars(q, frame, local)], axis=-2)
 
 
 def _centres(q: jax.Array, model: RobotSpheres) -> jax.Array:
@@ -265,7 +265,7 @@ def self_distances(q: jax.Array) -> jax.Array:
     model = robot_spheres()
     ends = capsule_ends(q)
     i, j = model.self_pairs[:, 0], model.self_pairs[:, 1]
-    gap = jax.vmap(segment_distance)(ends[i, 0], ends[i, 1], ends[j, 0], ends[j, 1])
+    gap = segment_distance(ends[i, 0], ends[i, 1], ends[j, 0], ends[j, 1])
     return gap - jnp.asarray(model.capsule_radius[i] + model.capsule_radius[j], q.dtype)
 
 

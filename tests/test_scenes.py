@@ -1,0 +1,105 @@
+"""Obstacle scenes: YAML parsing, sampling, and the collision rule inside the reach env."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from envs.panda import scene as scenes
+from envs.panda.reach import SCENE_ENVS, PandaReach, ReachConfig, scene_config
+from mjxrl.geometry import collision, panda
+
+
+def test_variable_parameters_sampled_in_range_and_observed_in_file_order(tmp_path):
+    path = tmp_path / "mine.yaml"
+    path.write_text(
+        "floor: false\n"
+        "obstacles:\n"
+        "  - {type: sphere, center: [0.5, [0.1, 0.2], 0.3], radius: [0.05, 0.06]}\n"
+        "  - {type: box, center: [[0.3, 0.4], 0, 0.5], size: [0.1, 0.2, 0.3]}\n"
+    )
+    scene = scenes.load(str(path))
+    assert scene.variables == ("sphere0.center[1]", "sphere0.radius", "box0.center[0]")
+    obstacles, v = jax.jit(jax.vmap(scene.sample))(jax.random.split(jax.random.PRNGKey(0), 500))
+    v = np.asarray(v)
+    np.testing.assert_array_equal(v[:, 0], np.asarray(obstacles.spheres)[:, 0, 1])
+    np.testing.assert_array_equal(v[:, 1], np.asarray(obstacles.spheres)[:, 0, 3])
+    np.testing.assert_array_equal(v[:, 2], np.asarray(obstacles.boxes)[:, 0, 0])
+    assert v[:, 0].min() >= 0.1 and v[:, 0].max() <= 0.2 and v[:, 2].min() >= 0.3 and v[:, 2].max() <= 0.4
+    np.testing.assert_allclose(np.asarray(obstacles.boxes)[0, 0, 3:], [0.05, 0.1, 0.15])  # half extents
+    assert np.all(np.isneginf(np.asarray(obstacles.floor)))
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("obstacles: [{type: cone, center: [0, 0, 0]}]", "needs type box, sphere or capsule"),
+        ("obstacles: [{type: box, center: [0, 0], size: [1, 1, 1]}]", "center needs 3 numbers"),
+        ("obstacles: [{type: box, center: [0, 0, 0], size: [1, 1, -1]}]", "size must be > 0"),
+        ("obstacles: [{type: box, center: [0, [2, 1], 0], size: [1, 1, 1]}]", "low 2 is above high 1"),
+        ("obstacles: [{type: sphere, center: [0, 0, 0], radius: 1, size: 2}]", "takes exactly center, radius"),
+        ("colour: red", "unknown key 'colour'"),
+        ("target: {low: [0, 0]}", "target needs low"),
+    ],
+)
+def test_bad_scene_files_say_what_is_wrong(tmp_path, text, message):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match=message.replace("[", r"\[")):
+        scenes.load(str(path))
+
+
+def test_unknown_scene_name_lists_the_builtins():
+    with pytest.raises(ValueError, match="cuboid, pole, poles, stick, wall"):
+        ReachConfig(scene="spiral")
+
+
+@pytest.mark.parametrize("env_name", sorted(SCENE_ENVS))
+def test_scene_episodes_start_free_with_reachable_free_targets(env_name):
+    env = PandaReach(scene_config(env_name)())
+
+    def check(key):
+        state = env.reset(key)
+        q, ob = state.pipeline_state.qpos, state.info["obstacles"]
+        return collision.clearance(q, ob), state.info["target"], state.obs
+
+    clear, targets, obs = jax.jit(jax.vmap(check))(jax.random.split(jax.random.PRNGKey(3), 256))
+    assert float(jnp.min(clear)) >= 0.0
+    assert obs.shape == (256, 30 + env.scene.num_variables)
+    if env.scene.target_low is not None:
+        inside = np.all((np.asarray(targets) >= env.scene.target_low) & (np.asarray(targets) <= env.scene.target_high), 1)
+        assert inside.mean() >= 0.95
+
+
+def _blocked_env(tmp_path, **overrides) -> PandaReach:
+    """A scene whose box encloses the gripper at home: every step of the arm collides."""
+    g = np.asarray(panda.gripper_pose(jnp.asarray(panda.HOME, jnp.float32)).pos)
+    path = tmp_path / "blocked.yaml"
+    path.write_text(f"obstacles: [{{type: box, center: {g.round(3).tolist()}, size: [0.6, 0.6, 0.3]}}]\n")
+    return PandaReach(ReachConfig(scene=str(path), reset_actions=0, **overrides))
+
+
+def test_a_collision_adds_its_reward_and_ends_the_episode(tmp_path):
+    env = _blocked_env(tmp_path, collision_reward=-1000.0, step_penalty=0.1)
+    state = env.step(env.reset(jax.random.PRNGKey(0)), jnp.zeros(7))
+    assert float(state.reward) == pytest.approx(-1000.1)
+    assert float(state.done) == 1.0 and float(state.info["truncation"]) == 0.0  # a termination
+    assert float(state.metrics["collisions"]) == 1.0 and float(state.metrics["success"]) == 0.0
+
+
+def test_collisions_are_counted_when_they_do_not_end_the_episode(tmp_path):
+    env = _blocked_env(tmp_path, collision_ends=False, collision_reward=-5.0, step_penalty=0.0)
+    state = env.reset(jax.random.PRNGKey(0))
+    for _ in range(3):
+        state = env.step(state, jnp.zeros(7))
+    assert float(state.done) == 0.0
+    assert float(state.metrics["collisions"]) == 3.0 and float(state.info["return"]) == pytest.approx(-15.0)
+
+
+def test_clearance_observation(tmp_path):
+    env = _blocked_env(tmp_path, clearance_obs=True)
+    state = env.reset(jax.random.PRNGKey(0))
+    assert state.obs.shape == (30 + collision.NUM_FRAMES,)
+    expected = np.minimum(np.asarray(collision.frame_clearances(state.pipeline_state.qpos, state.info["obstacles"])), 1)
+    np.testing.assert_allclose(np.asarray(state.obs[30:]), expected, rtol=1e-6)
+    assert expected[-1] < 0  # the hand is inside the box
