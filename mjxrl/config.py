@@ -183,3 +183,23 @@ def load(overrides: list[str]) -> Config:
         algo=build(ALGOS.get(algo_name).config, algo_values, "algo."),
         run_dir=run_dir,
     )
+
+
+def from_saved(saved: dict, run_dir: Path) -> Config:
+    """The Config of a finished run from the `config.yaml` it wrote (see `Config.to_dict`)."""
+    saved = dict(saved)
+    env_values, algo_values = dict(saved.pop("env")), dict(saved.pop("algo"))
+    saved.pop("run_dir", None)
+    env_name, algo_name = env_values.pop("name"), algo_values.pop("name")
+    try:
+        env_cls, algo_cls = ENVS.get(env_name).config, ALGOS.get(algo_name).config
+    except UnknownName as e:
+        raise ConfigError(f"{run_dir}: {e}") from None
+    return Config(
+        run=build(RunConfig, saved),
+        env_name=env_name,
+        env=build(env_cls, env_values, "env."),
+        algo_name=algo_name,
+        algo=build(algo_cls, algo_values, "algo."),
+        run_dir=run_dir,
+    )
