@@ -27,21 +27,44 @@ def _select(mask: jax.Array, new: jax.Array, old: jax.Array) -> jax.Array:
     return jnp.where(mask.reshape(mask.shape + (1,) * (old.ndim - mask.ndim)), new, old)
 
 
+def reset_slots(num_envs: int) -> int:
+    """Fresh states drawn per step for `num_envs` environments (all of them for small batches)."""
+    return num_envs if num_envs < 64 else num_envs // 8
+
+
 def auto_reset(env: Env, state: State, key: jax.Array) -> State:
     """Replace finished episodes of a batched `state` by fresh random ones.
 
     Unlike brax's AutoResetWrapper, which restores the first state it ever saw, every reset draws a
     new initial state. `reward`, `done` and `metrics` keep the finished step's values, so the caller
     can still read the episode's final metrics.
+
+    For 64 environments or more, only `reset_slots(B)` = B / 8 fresh states are drawn per step and
+    scattered into the finished environments; on a step where more than that many finished (all
+    episodes timing out together, say), all B are drawn instead. Either way each finished episode
+    gets its own fresh state, at an eighth of the cost on most steps.
     """
     done = state.done > 0
-    fresh = reset(env, key, done.shape[0])
-    pick = lambda new, old: _select(done, new, old)  # noqa: E731
-    return state.replace(
-        pipeline_state=jax.tree.map(pick, fresh.pipeline_state, state.pipeline_state),
-        obs=jax.tree.map(pick, fresh.obs, state.obs),
-        info=jax.tree.map(pick, fresh.info, state.info),
-    )
+    num_envs = done.shape[0]
+    slots = reset_slots(num_envs)
+
+    def every(_):
+        fresh = reset(env, key, num_envs)
+        pick = lambda new, old: _select(done, new, old)  # noqa: E731
+        return jax.tree.map(pick, (fresh.pipeline_state, fresh.obs, fresh.info), parts)
+
+    def some(_):
+        (index,) = jnp.nonzero(done, size=slots, fill_value=num_envs)  # num_envs: dropped below
+        fresh = reset(env, key, slots)
+        put = lambda new, old: old.at[index].set(new, mode="drop")  # noqa: E731
+        return jax.tree.map(put, (fresh.pipeline_state, fresh.obs, fresh.info), parts)
+
+    parts = (state.pipeline_state, state.obs, state.info)
+    if slots >= num_envs:
+        pipeline_state, obs, info = every(None)
+    else:
+        pipeline_state, obs, info = jax.lax.cond(jnp.sum(done) > slots, every, some, None)
+    return state.replace(pipeline_state=pipeline_state, obs=obs, info=info)
 
 
 def step(env: Env, state: State, action: jax.Array, key: jax.Array) -> tuple[State, Transition]:

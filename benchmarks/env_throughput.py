@@ -101,6 +101,7 @@ def main() -> None:
             f"  overhead {row['overhead']:+.1%}",
             flush=True,
         )
+        write(args.name, record, args.out)  # after every size: a timeout keeps what was measured
     print(f"wrote {write(args.name, record, args.out)}")
 
 

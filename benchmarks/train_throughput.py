@@ -38,6 +38,8 @@ SCALES = {
     "gpu": {"ppo": (2048, 32, 4, 4, 30_000_000), "off": (512, 1024, 16, 3_000_000), "chunks": 60},
     # the same settings with a third of the budget, for one call of limited device time
     "gpu_short": {"ppo": (2048, 32, 4, 4, 10_000_000), "off": (512, 1024, 16, 1_000_000), "chunks": 30},
+    # small batches, many updates per env step: the fastest way to a solved task on one GPU
+    "gpu_solve": {"ppo": (2048, 32, 4, 4, 10_000_000), "off": (64, 512, 8, 400_000), "chunks": 20},
     "cpu": {"ppo": (64, 32, 4, 4, 200_000), "off": (16, 128, 2, 20_000), "chunks": 10},
     "smoke": {"ppo": (16, 8, 2, 1, 2_048), "off": (8, 32, 1, 1_600), "chunks": 2},  # does it run at all
 }

@@ -95,7 +95,9 @@ def test_segment_distance_against_bruteforce():
 
 def _world_model(spheres: np.ndarray, radii: np.ndarray, obstacles: dict) -> mujoco.MjModel:
     """An MJCF of world-fixed geoms: the robot spheres at their world centres, then the obstacles."""
-    geoms = [f'<geom type="sphere" pos="{" ".join(map(str, c))}" size="{r}"/>' for c, r in zip(spheres, radii, strict=True)]
+    geoms = [
+        f'<geom type="sphere" pos="{" ".join(map(str, c))}" size="{r}"/>' for c, r in zip(spheres, radii, strict=True)
+    ]
     for box in obstacles["boxes"]:
         geoms.append(f'<geom type="box" pos="{" ".join(map(str, box[:3]))}" size="{" ".join(map(str, box[3:]))}"/>')
     for sph in obstacles["spheres"]:
@@ -121,7 +123,9 @@ def test_obstacle_distances_against_mujoco():
         d = mujoco.MjData(m)
         mujoco.mj_kinematics(m, d)
         n = len(radii)
-        ref = np.array([min(mujoco.mj_geomDistance(m, d, i, j, 10.0, None) for j in range(n, m.ngeom)) for i in range(n)])
+        ref = np.array(
+            [min(mujoco.mj_geomDistance(m, d, i, j, 10.0, None) for j in range(n, m.ngeom)) for i in range(n)]
+        )
         np.testing.assert_allclose(ours, ref, atol=2e-4)
 
 

@@ -67,7 +67,9 @@ def test_scene_episodes_start_free_with_reachable_free_targets(env_name):
     assert float(jnp.min(clear)) >= 0.0
     assert obs.shape == (256, 30 + env.scene.num_variables)
     if env.scene.target_low is not None:
-        inside = np.all((np.asarray(targets) >= env.scene.target_low) & (np.asarray(targets) <= env.scene.target_high), 1)
+        inside = np.all(
+            (np.asarray(targets) >= env.scene.target_low) & (np.asarray(targets) <= env.scene.target_high), 1
+        )
         assert inside.mean() >= 0.95
 
 
