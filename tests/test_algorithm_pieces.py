@@ -2,6 +2,7 @@
 
 import dataclasses
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -84,3 +85,21 @@ def test_ddpg_is_td3_configured():
     assert (ours.num_critics, ours.policy_delay) == (2, 2)
     same = {f.name for f in dataclasses.fields(ours)} - {"num_critics", "policy_delay", "policy_noise", "noise_clip"}
     assert all(getattr(ddpg, k) == getattr(ours, k) for k in same)
+
+
+def test_compact_auto_reset_gives_every_finished_env_its_own_fresh_state():
+    """For large batches only B/8 fresh states are drawn, unless more episodes finished at once."""
+    from agents import rollout
+    from envs.panda.reach import PandaReach, ReachConfig
+
+    env = PandaReach(ReachConfig())
+    batch = 128
+    state = rollout.reset(env, jax.random.PRNGKey(0), batch)
+    step = jax.jit(lambda s, k: rollout.auto_reset(env, s, k))
+    for done in (jnp.arange(batch) % 9 == 0, jnp.ones(batch, bool)):  # 15 <= 16 slots; then all 128
+        out = step(state.replace(done=done.astype(jnp.float32)), jax.random.PRNGKey(1))
+        changed = np.any(np.asarray(out.info["target"] != state.info["target"]), axis=1)
+        np.testing.assert_array_equal(changed, np.asarray(done))
+        fresh = np.asarray(out.info["target"])[np.asarray(done)]
+        assert len(np.unique(fresh.round(6), axis=0)) == len(fresh)  # no two share a fresh state
+    assert rollout.reset_slots(batch) == 16 and rollout.reset_slots(32) == 32

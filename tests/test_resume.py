@@ -117,6 +117,23 @@ def test_stop_kill_resume_ends_like_an_uninterrupted_run(tmp_path):
     rows = (stopped / "metrics.csv").read_text().strip().splitlines()[1:]
     assert [int(r.split(",")[0]) for r in rows] == list(range(40, 641, 40)), "one row per chunk, none repeated"
 
+    # The evaluation command on the finished runs: the same configurations for both, hence equal
+    # figures (the runs end in the same state), consistent with its own per-configuration record.
+    from mjxrl import evaluate
+
+    args = ["n_configs=6", "repeats=2", "safety_configs=6", "seed_index=1", "batch=8"]
+    for run in (straight, stopped):
+        assert evaluate.main([f"run={run}", *args]) == 0
+    ea = json.loads((straight / "evaluation.json").read_text())
+    eb = json.loads((stopped / "evaluation.json").read_text())
+    assert {k: v for k, v in ea.items() if k not in ("run", "seconds")} == {
+        k: v for k, v in eb.items() if k not in ("run", "seconds")
+    }
+    assert ea["env_steps"] == 640 and ea["n_configs"] == 6 and ea["repeats"] == 2
+    assert ea["rho_find"] == pytest.approx(np.mean(ea["per_config"]["success_rate"]))
+    assert 0.0 <= ea["rho_find"] <= 1.0 and ea["rho_collide"] >= 0.0
+    assert "| SAC | panda |" in (straight / "evaluation.md").read_text()
+
 
 def test_refuses_to_mix_runs_in_one_directory(tmp_path, capsys):
     from mjxrl import train
