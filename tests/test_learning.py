@@ -9,7 +9,8 @@ from agents import ppo, sac, td3
 from agents.evaluation import evaluate
 from envs.panda.reach import PandaReach, ReachConfig
 
-EASY = ReachConfig(max_speed=1.0, distance_threshold=0.1, max_steps=30)
+# The learning tests are about the algorithms: collisions neither end nor penalise (tests/test_scenes.py covers them)
+EASY = ReachConfig(max_speed=1.0, distance_threshold=0.1, max_steps=30, collision_reward=0.0, collision_ends=False)
 OFF_POLICY = {"num_envs": 16, "learning_starts": 1_000, "grad_updates_per_step": 2, "batch_size": 128, "num_chunks": 1}
 CASES = {
     "sac": (sac.make, sac.SACConfig(total_steps=20_000, **OFF_POLICY)),
