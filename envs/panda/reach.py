@@ -51,7 +51,11 @@ class ReachConfig:
     ctrl_dt: float = 0.05  # s per control step
     sim_dt: float = 0.01  # s per physics step
     scene: str = "none"  # a built-in scene (none, cuboid, pole, wall, stick, poles) or a scene .yaml file
-    collision_reward: float = -1000.0  # added on every step in collision (thesis: -1000)
+    # Added on every step in collision. The thesis used -1000; against a boost of 10 that broke SAC on
+    # the plain reach task (success 0.04 against 1.0 without collisions: the first -1000 transitions
+    # sent the critic's estimates astray), so the default is the boost's size. env.collision_reward=-1000
+    # gives the thesis' setting.
+    collision_reward: float = -10.0
     collision_ends: bool = True  # a collision ends the episode
     self_collision: bool = True  # collisions of the arm with itself count too
     clearance_obs: bool = False  # observe each link's distance to the nearest obstacle (9 values)
