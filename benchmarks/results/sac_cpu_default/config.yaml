@@ -4,6 +4,8 @@ eval_episodes: 256
 network: default
 checkpoint_every: 5
 keep_checkpoints: 2
+seeds: 1
+resume: false
 env:
   name: panda
   max_speed: 0.2
@@ -16,6 +18,12 @@ env:
   target_range: 0.5
   ctrl_dt: 0.05
   sim_dt: 0.01
+  scene: none
+  collision_reward: -10.0
+  collision_ends: true
+  self_collision: true
+  clearance_obs: false
+  target_tries: 64
 algo:
   name: sac
   total_steps: 200000
@@ -32,4 +40,4 @@ algo:
   reward_scale: 1.0
   normalize_observations: true
   num_chunks: 20
-run_dir: /tmp/run_default
+run_dir: /tmp/r_default2
