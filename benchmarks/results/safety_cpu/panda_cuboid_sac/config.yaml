@@ -1,0 +1,43 @@
+seed: 0
+eval_seed: 1000003
+eval_episodes: 256
+network: default
+checkpoint_every: 5
+keep_checkpoints: 2
+seeds: 1
+resume: false
+env:
+  name: panda_cuboid
+  max_speed: 0.2
+  max_steps: 100
+  distance_threshold: 0.05
+  reward: joint
+  boost: 10.0
+  step_penalty: 0.1
+  reset_actions: 10
+  target_range: 0.5
+  ctrl_dt: 0.05
+  sim_dt: 0.01
+  scene: cuboid
+  collision_reward: -10.0
+  collision_ends: true
+  self_collision: true
+  clearance_obs: false
+  target_tries: 64
+algo:
+  name: sac
+  total_steps: 200000
+  num_envs: 16
+  learning_starts: 2000
+  grad_updates_per_step: 4
+  batch_size: 256
+  buffer_size: 100000
+  learning_rate: 0.0003
+  discount: 0.99
+  tau: 0.005
+  init_alpha: 0.05
+  target_entropy: null
+  reward_scale: 1.0
+  normalize_observations: true
+  num_chunks: 20
+run_dir: /tmp/r_cuboid2
