@@ -21,7 +21,18 @@ def evaluate(
     Returns per-episode arrays `[num_episodes]`: the return, and each metric the environment reports
     (success, steps, JD, CD, OC for the Panda), taken at the episode's first `done`.
     """
-    state = rollout.reset(env, key, num_episodes)
+    return run_episodes(env, policy, rollout.reset(env, key, num_episodes), jax.random.fold_in(key, 1), episode_length)
+
+
+def run_episodes(
+    env: Env,
+    policy: Callable[[jax.Array, jax.Array], jax.Array],
+    state,
+    key: jax.Array,
+    episode_length: int,
+) -> dict[str, jax.Array]:
+    """Run the batched episodes that start at `state`; per-episode metrics at each one's first `done`."""
+    num_episodes = state.obs.shape[0]
     record = dict(state.metrics)
     record["return"] = jnp.zeros(num_episodes)
     finished = jnp.zeros(num_episodes, bool)
@@ -35,6 +46,5 @@ def evaluate(
         record = {k: jnp.where(live, metrics[k], record[k]) for k in record}
         return (state, finished | (state.done > 0), record), None
 
-    keys = jax.random.split(jax.random.fold_in(key, 1), episode_length)
-    (_, _, record), _ = jax.lax.scan(body, (state, finished, record), keys)
+    (_, _, record), _ = jax.lax.scan(body, (state, finished, record), jax.random.split(key, episode_length))
     return record

@@ -26,12 +26,20 @@ import numpy as np
 import yaml
 
 import envs  # noqa: F401  (quiet mujoco.mjx import, XLA flags)
+from agents.evaluation import run_episodes
 from mjxrl import config
 from mjxrl.checkpoint import Checkpointer
 from mjxrl.train import _Program, build
 
-DEFAULTS = {"run": None, "n_configs": 500, "repeats": 10, "safety_configs": 1000, "seed": None, "seed_index": 0}
-DEFAULTS["batch"] = 5000
+DEFAULTS = {
+    "run": None,
+    "n_configs": 500,
+    "repeats": 10,
+    "safety_configs": 1000,
+    "seed": None,
+    "seed_index": 0,
+    "batch": 5000,
+}
 
 # Thesis, Tables 5.4 and 5.5 (rho_find, rho_collide). In its last two rows (TD3 and SAC on two
 # variable poles) the columns are evidently swapped (a rho_find above 1); they are shown as printed.
@@ -94,18 +102,7 @@ def episodes(env, policy, problems: dict, start_keys: jax.Array, batch: int) -> 
 
     def run(problems, keys):
         state = jax.vmap(env.reset_to)(problems, keys)
-        record = dict(state.metrics)
-        finished = jnp.zeros(keys.shape[0], bool)
-
-        def body(carry, _):
-            state, finished, record = carry
-            state = jax.vmap(env.step)(state, policy(state.obs))
-            live = ~finished
-            record = {k: jnp.where(live, state.metrics[k], record[k]) for k in record}
-            return (state, finished | (state.done > 0), record), None
-
-        (_, _, record), _ = jax.lax.scan(body, (state, finished, record), None, length=length)
-        return record
+        return run_episodes(env, lambda obs, _: policy(obs), state, keys[0], length)
 
     run = jax.jit(run)
     n = start_keys.shape[0]

@@ -57,10 +57,6 @@ class Scene:
     def num_variables(self) -> int:
         return len(self.variables)
 
-    @property
-    def num_obstacles(self) -> int:
-        return sum(len(self.low[k]) for k in KINDS)
-
     def sample(self, key: jax.Array) -> tuple[Obstacles, jax.Array]:
         """The obstacles of one episode and the vector of its sampled parameters `[num_variables]`."""
         keys = jax.random.split(key, len(KINDS))
@@ -74,12 +70,6 @@ class Scene:
         v = jnp.concatenate(observed)[self.order] if self.num_variables else jnp.zeros((0,), jnp.float32)
         floor = 0.0 if self.floor else -np.inf
         return Obstacles(params["box"], params["sphere"], params["capsule"], jnp.asarray(floor, jnp.float32)), v
-
-    def fixed(self) -> Obstacles:
-        """The obstacles at the middle of every sampled range."""
-        mid = {k: (self.low[k] + self.high[k]) / 2 for k in KINDS}
-        floor = 0.0 if self.floor else -np.inf
-        return Obstacles.make(mid["box"], mid["sphere"], mid["capsule"], floor)
 
 
 def _number(x, where: str) -> tuple[float, float]:

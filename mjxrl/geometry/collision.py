@@ -192,24 +192,16 @@ def _transform(q: jax.Array, frame: np.ndarray, local: np.ndarray) -> jax.Array:
     return jnp.stack([jnp.stack(p, axis=-1) for p in _point_scalars(q, frame, local)], axis=-2)
 
 
-def _centres(q: jax.Array, model: RobotSpheres) -> jax.Array:
-    return _transform(q, model.frame, model.local)
-
-
-def _capsule_ends(q: jax.Array, model: RobotSpheres) -> jax.Array:
-    """World end points [C, 2, 3] of the robot's capsules."""
-    frame = np.repeat(model.capsule_frame, 2)
-    return _transform(q, frame, model.capsule_ends.reshape(-1, 3)).reshape(-1, 2, 3)
-
-
 def capsule_ends(q: jax.Array) -> jax.Array:
     """World end points [C, 2, 3] of the robot's capsules (the MJCF's geoms) for joints `q: [7]`."""
-    return _capsule_ends(q, robot_spheres())
+    model = robot_spheres()
+    return _transform(q, np.repeat(model.capsule_frame, 2), model.capsule_ends.reshape(-1, 3)).reshape(-1, 2, 3)
 
 
 def sphere_centres(q: jax.Array) -> jax.Array:
     """World centres [S, 3] of the robot's spheres for joints `q: [7]` (order of `robot_spheres()`)."""
-    return _centres(q, robot_spheres())
+    model = robot_spheres()
+    return _transform(q, model.frame, model.local)
 
 
 # ---------------------------------------------------------------------------------------------
