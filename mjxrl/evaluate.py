@@ -10,9 +10,18 @@ the same configurations. The policy acts deterministically. A collision is a ste
 the shared collision model (`mjxrl.geometry.collision`); with `env.collision_ends` (the default) an
 episode has at most one.
 
+Smoothness (thesis eq. 4.5 and 4.6): our batched planners (`planners=rrt,prm`, the thesis' two)
+solve each of the `n_configs` configurations from the start of its first run; with m_i the policy's
+mean JD over its successful runs of configuration i,
+    rho_joint     = mean_i (JD(prm_i) / m_i + JD(rrt_i) / m_i) / 2
+    rho_cartesian = the same with the gripper's path length CD,
+over the configurations where the policy and every planner succeeded (greater is smoother). The
+markdown adds a table like the thesis' Tables 5.1-5.3 (the one of the run's max_speed).
+
 Writes `DIR/evaluation.json` and `DIR/evaluation.md` (a table like the thesis' Tables 5.4 and 5.5,
 its figures beside ours). Keys: run=DIR (required), n_configs=500, repeats=10, safety_configs=1000,
-seed=<eval_seed>, seed_index=0 (which seed of a `seeds=K` run), batch=5000 (episodes per compiled call).
+seed=<eval_seed>, seed_index=0 (which seed of a `seeds=K` run), batch=5000 (episodes per compiled call),
+planners=rrt,prm (any of rrt, rrtc, prm, lazyprm, or none), planner.KEY=VALUE (`PlannerConfig` fields).
 """
 
 import json
@@ -27,8 +36,9 @@ import yaml
 
 import envs  # noqa: F401  (quiet mujoco.mjx import, XLA flags)
 from agents.evaluation import run_episodes
-from mjxrl import config
+from mjxrl import config, plan
 from mjxrl.checkpoint import Checkpointer
+from mjxrl.planning import PLANNERS, PlannerConfig, env_problems, solve
 from mjxrl.train import _Program, build
 
 DEFAULTS = {
@@ -39,7 +49,9 @@ DEFAULTS = {
     "seed": None,
     "seed_index": 0,
     "batch": 5000,
+    "planners": ("rrt", "prm"),
 }
+PLAN_BATCH = 512  # planning problems per compiled call
 
 # Thesis, Tables 5.4 and 5.5 (rho_find, rho_collide). In its last two rows (TD3 and SAC on two
 # variable poles) the columns are evidently swapped (a rho_find above 1); they are shown as printed.
@@ -54,12 +66,24 @@ THESIS = {
 
 def parse_args(argv: list[str]) -> dict:
     args = dict(DEFAULTS)
+    planner_args = []
     for item in argv:
         key, eq, value = item.partition("=")
+        if key.startswith("planner.") and eq:
+            planner_args.append(item)
+            continue
         if not eq or key not in DEFAULTS:
-            raise config.ConfigError(f"unknown argument '{item}'; allowed: {', '.join(k + '=...' for k in DEFAULTS)}")
+            allowed = ", ".join([k + "=..." for k in DEFAULTS] + ["planner.KEY=..."])
+            raise config.ConfigError(f"unknown argument '{item}'; allowed: {allowed}")
         if key == "run":
             args[key] = Path(value)
+            continue
+        if key == "planners":
+            names = [] if value == "none" else value.split(",")
+            for name in names:
+                if name not in PLANNERS:
+                    raise config.ConfigError(f"planners must be 'none' or some of {', '.join(PLANNERS)}, got {name!r}")
+            args[key] = names
             continue
         try:
             args[key] = int(value)
@@ -70,6 +94,7 @@ def parse_args(argv: list[str]) -> dict:
     for key in ("n_configs", "repeats", "safety_configs", "batch"):
         if args[key] <= 0:
             raise config.ConfigError(f"{key} must be > 0, got {args[key]}")
+    args["planner"] = plan.parse_args(["panda", *planner_args])[1]
     return args
 
 
@@ -142,6 +167,8 @@ def evaluate_run(args: dict) -> dict:
         "env": cfg.env_name,
         "algo": cfg.algo_name,
         "env_steps": step,
+        "max_speed": env.config.max_speed,
+        "reward": env.config.reward,
         "seed": seed,
         "n_configs": n,
         "repeats": r,
@@ -154,14 +181,146 @@ def evaluate_run(args: dict) -> dict:
         "mean_jd_success": float(np.nanmean(per_config_jd)) if success.any() else None,
         "mean_cd_success": float(np.nanmean(per_config_cd)) if success.any() else None,
         "mean_steps_success": float(find["steps"].reshape(n, r)[success].mean()) if success.any() else None,
-        "per_config": {"success_rate": success.mean(1).tolist(), "mean_jd": _nan_none(per_config_jd)},
+        "per_config": {
+            "success_rate": success.mean(1).tolist(),
+            "mean_jd": _nan_none(per_config_jd),
+            "mean_cd": _nan_none(per_config_cd),
+        },
         "seconds": round(seconds, 2),
     }
+    if args.get("planners"):  # a list of names (parse_args checks them)
+        cfg_plan = args.get("planner") or PlannerConfig()
+        cfg_plan = PlannerConfig(**{**cfg_plan.__dict__, "distance_threshold": env.config.distance_threshold})
+        first_starts = jax.random.split(jax.random.fold_in(key_find, 1), n * r)[::r]
+        problem_keys = jax.random.split(jax.random.fold_in(key_find, 0), n)
+        result["smoothness"] = smoothness(
+            env,
+            problem_keys,
+            first_starts,
+            per_config_jd,
+            per_config_cd,
+            args["planners"],
+            cfg_plan,
+            result["per_config"],
+        )
     return result
+
+
+def smoothness(env, problem_keys, start_keys, model_jd, model_cd, planners, cfg, per_config: dict) -> dict:
+    """rho_joint and rho_cartesian of the policy against `planners` on the same configurations."""
+    n = problem_keys.shape[0]
+    plans = {}
+    tick = time.perf_counter()
+    for name in planners:
+        jd, cd, ok = [], [], []
+        for lo in range(0, n, PLAN_BATCH):
+            hi = min(n, lo + PLAN_BATCH)
+            problems = env_problems(env, problem_keys[lo:hi], start_keys[lo:hi], cfg)
+            res = jax.device_get(
+                solve(name, problems, jax.random.split(jax.random.fold_in(problem_keys[0], lo), hi - lo), cfg)
+            )
+            jd.append(res.jd)
+            cd.append(res.cd)
+            ok.append(res.success)
+        plans[name] = {"jd": np.concatenate(jd), "cd": np.concatenate(cd), "success": np.concatenate(ok)}
+        per_config[f"{name}_jd"] = _nan_none(plans[name]["jd"])
+        per_config[f"{name}_cd"] = _nan_none(plans[name]["cd"])
+    both = np.isfinite(model_jd) & np.all([np.isfinite(p["jd"]) for p in plans.values()], axis=0)
+
+    def rho(key, model):
+        if not both.any():
+            return None
+        return float(np.mean(np.mean([p[key][both] / model[both] for p in plans.values()], axis=0)))
+
+    return {
+        "planners": planners,
+        "rho_joint": rho("jd", model_jd),
+        "rho_cartesian": rho("cd", model_cd),
+        "configs_compared": int(both.sum()),
+        "planner_success": {k: float(p["success"].mean()) for k, p in plans.items()},
+        "planner_median_jd": {
+            k: float(np.nanmedian(p["jd"])) if np.isfinite(p["jd"]).any() else None for k, p in plans.items()
+        },
+        "seconds": round(time.perf_counter() - tick, 2),
+    }
 
 
 def _nan_none(x: np.ndarray) -> list:
     return [None if not np.isfinite(v) else float(v) for v in x]
+
+
+# Thesis Tables 5.1 (max_speed 0.2), 5.2 (1.0) and 5.3 (0.1): (rho_joint, rho_cartesian, rho_find)
+# per algorithm and reward function; two rho_find entries printed as "0.1.0" in Table 5.2 read 1.0.
+THESIS_SMOOTHNESS = {
+    0.2: {
+        ("ddpg", "const"): (0.325, 0.742, 0.995),
+        ("td3", "const"): (0.366, 0.744, 1.0),
+        ("sac", "const"): (0.449, 0.787, 1.0),
+        ("ppo", "const"): (0.212, 0.659, 0.513),
+        ("ddpg", "joint"): (0.397, 0.771, 0.965),
+        ("td3", "joint"): (0.419, 0.755, 1.0),
+        ("sac", "joint"): (0.394, 0.743, 0.999),
+        ("ppo", "joint"): (0.121, 0.447, 0.359),
+        ("ddpg", "orient"): (0.320, 0.747, 0.998),
+        ("td3", "orient"): (0.333, 0.731, 1.0),
+        ("sac", "orient"): (0.414, 0.752, 0.997),
+        ("ppo", "orient"): (0.159, 0.622, 0.266),
+        ("ddpg", "cartes"): (0.341, 0.766, 0.996),
+        ("td3", "cartes"): (0.374, 0.764, 1.0),
+        ("sac", "cartes"): (0.448, 0.757, 1.0),
+        ("ppo", "cartes"): (0.100, 0.292, 0.002),
+    },
+    1.0: {
+        ("ddpg", "const"): (0.321, 0.4914, 0.9878),
+        ("td3", "const"): (0.216, 0.617, 1.0),
+        ("sac", "const"): (0.281, 0.562, 0.994),
+        ("ppo", "const"): (0.143, 0.462, 0.9972),
+        ("ddpg", "joint"): (0.255, 0.478, 1.0),
+        ("td3", "joint"): (0.271, 0.524, 1.0),
+        ("sac", "joint"): (0.285, 0.476, 0.985),
+        ("ppo", "joint"): (0.163, 0.622, 0.999),
+        ("ddpg", "orient"): (0.274, 0.524, 1.0),
+        ("td3", "orient"): (0.298, 0.486, 1.0),
+        ("sac", "orient"): (0.277, 0.483, 1.0),
+        ("ppo", "orient"): (0.120, 0.371, 0.83),
+        ("ddpg", "cartes"): (0.284, 0.494, 0.997),
+        ("td3", "cartes"): (0.269, 0.529, 1.0),
+        ("sac", "cartes"): (0.295, 0.489, 1.0),
+        ("ppo", "cartes"): (0.168, 0.678, 1.0),
+    },
+    0.1: {
+        ("ddpg", "joint"): (0.338, 0.821, 0.8246),
+        ("td3", "joint"): (0.349, 0.846, 0.998),
+        ("sac", "joint"): (0.379, 0.912, 1.0),
+    },
+}
+THESIS_TABLE = {0.2: "5.1", 1.0: "5.2", 0.1: "5.3"}
+
+
+def smoothness_markdown(result: dict) -> list[str]:
+    sm = result.get("smoothness")
+    if not sm:
+        return []
+    speed, reward = result.get("max_speed"), result.get("reward")
+    thesis = THESIS_SMOOTHNESS.get(speed, {}).get((result["algo"], reward))
+    fmt = lambda x: "-" if x is None else f"{x:.3f}"  # noqa: E731
+    t = [fmt(x) for x in thesis] if thesis else ["-", "-", "-"]
+    table = f"Table {THESIS_TABLE[speed]}" if speed in THESIS_TABLE else "no thesis table for this max_speed"
+    return [
+        "",
+        f"## Smoothness against {' and '.join(p.upper() for p in sm['planners'])} (thesis eq. 4.5, 4.6)",
+        "",
+        f"{sm['configs_compared']} of {result['n_configs']} configurations solved by the policy and every planner; "
+        f"max_speed {speed}, reward {reward}; thesis figures from its {table}.",
+        "",
+        "| algorithm | reward function | rho_joint | rho_cartesian | rho_find | thesis rho_joint "
+        "| thesis rho_cartesian | thesis rho_find |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        f"| {result['algo'].upper()} | R_{reward} | {fmt(sm['rho_joint'])} | {fmt(sm['rho_cartesian'])} | "
+        f"{result['rho_find']:.3f} | {t[0]} | {t[1]} | {t[2]} |",
+        "",
+        "Planner success: " + ", ".join(f"{k.upper()} {v:.3f}" for k, v in sm["planner_success"].items()) + ".",
+    ]
 
 
 def markdown(result: dict) -> str:
@@ -181,6 +340,7 @@ def markdown(result: dict) -> str:
         "Thesis figures: Tables 5.4 and 5.5 of the thesis (CoppeliaSim, stable-baselines3); rho_collide is",
         "collisions per episode. In the thesis' rows for TD3 and SAC on two variable poles the two columns",
         "are evidently swapped; they are shown as printed.",
+        *smoothness_markdown(result),
     ]
     return "\n".join(lines) + "\n"
 

@@ -121,7 +121,9 @@ def test_stop_kill_resume_ends_like_an_uninterrupted_run(tmp_path):
     # figures (the runs end in the same state), consistent with its own per-configuration record.
     from mjxrl import evaluate
 
-    args = ["n_configs=6", "repeats=2", "safety_configs=6", "seed_index=1", "batch=8"]
+    args = ["n_configs=6", "repeats=2", "safety_configs=6", "seed_index=1", "batch=8", "planners=rrt,prm"]
+    args += ["planner.nodes=128", "planner.roadmap_nodes=64", "planner.radius=3.0", "planner.max_iters=200"]
+    args += ["planner.shortcut_tries=8", "planner.ik_seeds=8", "planner.goals=2", "planner.path_capacity=32"]
     for run in (straight, stopped):
         assert evaluate.main([f"run={run}", *args]) == 0
     ea = json.loads((straight / "evaluation.json").read_text())
@@ -133,6 +135,19 @@ def test_stop_kill_resume_ends_like_an_uninterrupted_run(tmp_path):
     assert ea["rho_find"] == pytest.approx(np.mean(ea["per_config"]["success_rate"]))
     assert 0.0 <= ea["rho_find"] <= 1.0 and ea["rho_collide"] >= 0.0
     assert "| SAC | panda |" in (straight / "evaluation.md").read_text()
+    # smoothness (thesis eq. 4.5): recomputed from the per-configuration record
+    sm, per = ea["smoothness"], ea["per_config"]
+    model = np.array([np.nan if x is None else x for x in per["mean_jd"]])
+    rrt = np.array([np.nan if x is None else x for x in per["rrt_jd"]])
+    prm = np.array([np.nan if x is None else x for x in per["prm_jd"]])
+    both = np.isfinite(model) & np.isfinite(rrt) & np.isfinite(prm)
+    assert sm["configs_compared"] == both.sum()
+    if both.any():
+        assert sm["rho_joint"] == pytest.approx(np.mean((rrt[both] / model[both] + prm[both] / model[both]) / 2))
+    else:
+        assert sm["rho_joint"] is None
+    assert sm["planner_success"]["rrt"] > 0 and sm["planner_success"]["prm"] > 0
+    assert "rho_cartesian" in (straight / "evaluation.md").read_text()
 
 
 def test_refuses_to_mix_runs_in_one_directory(tmp_path, capsys):

@@ -1,0 +1,48 @@
+"""Batched joint-space planners for the Panda on the shared collision model.
+
+    from mjxrl.planning import PlannerConfig, make_problem, solve
+    result = solve("rrtc", problems, keys, PlannerConfig())   # problems stacked along axis 0
+
+`rrt`, `rrtc` (RRT-Connect), `prm` and `lazyprm` are written for one problem (`core.Problem`) and
+batched here with `jax.vmap` under one `jax.jit`; see `core` for the shared pieces.
+"""
+
+from functools import partial
+
+import jax
+
+from mjxrl.planning.core import (
+    PlannerConfig,
+    Problem,
+    Result,
+    dense_path_free,
+    env_problems,
+    goal_set,
+    make_problem,
+    path_metrics,
+)
+from mjxrl.planning.prm import lazy_prm, prm
+from mjxrl.planning.rrt import rrt, rrt_connect
+
+PLANNERS = {"rrt": rrt, "rrtc": rrt_connect, "prm": prm, "lazyprm": lazy_prm}
+
+__all__ = [
+    "PLANNERS",
+    "PlannerConfig",
+    "Problem",
+    "Result",
+    "dense_path_free",
+    "env_problems",
+    "goal_set",
+    "make_problem",
+    "path_metrics",
+    "solve",
+]
+
+
+@partial(jax.jit, static_argnames=("name", "cfg"))
+def solve(name: str, problems: Problem, keys: jax.Array, cfg: PlannerConfig) -> Result:
+    """Solve a batch of problems (stacked along axis 0) with planner `name`, one key per problem."""
+    if name not in PLANNERS:
+        raise ValueError(f"planner must be one of {', '.join(PLANNERS)}, got {name!r}")
+    return jax.vmap(lambda p, k: PLANNERS[name](p, k, cfg))(problems, keys)

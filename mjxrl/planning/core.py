@@ -1,0 +1,292 @@
+"""What every joint-space planner shares: problems, results, edge checks, IK goal sets, shortcutting.
+
+Everything here is written for one problem and batched with `jax.vmap`; loops are bounded
+(`lax.while_loop` with a cap, fixed-capacity arrays with masks), so a batch of problems is one
+compiled program and a planner can never hang.
+
+A problem is a start configuration, a goal region `|g(q) - target| <= d` around a target position
+and the obstacles of `mjxrl.geometry.collision`. The goal region becomes a goal set: up to G
+collision-free joint vectors whose gripper lies within the region, found by damped least squares
+from many seeds (`goal_set`). Edges are straight lines in joint space, checked at configurations
+no further apart than `resolution` (rad, Euclidean norm), with a safety `margin` (m).
+"""
+
+import dataclasses
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjxrl.geometry import collision, panda
+
+Q_MIN = jnp.asarray(panda.Q_MIN, jnp.float32)
+Q_MAX = jnp.asarray(panda.Q_MAX, jnp.float32)
+DOF = 7
+
+
+@dataclasses.dataclass(frozen=True)
+class PlannerConfig:
+    """Settings shared by the planners; `planner.<key>=...` on the command line."""
+
+    nodes: int = 1024  # tree capacity (RRT, RRT-Connect)
+    step: float = 0.5  # rad: the RRT / RRT-Connect step h
+    roadmap_nodes: int = 256  # PRM / Lazy PRM: uniform samples of the roadmap
+    radius: float = 2.5  # rad: the PRM / Lazy PRM connection radius h (about 16 samples within it at 256)
+    neighbours: int = 8  # PRM / Lazy PRM: edges to at most this many nearest nodes within the radius
+    edge_chunk: int = 16  # PRM: roadmap vertices whose edges are checked at once (bounds memory)
+    goal_bias: float = 0.05  # RRT: probability of sampling a goal configuration
+    max_iters: int = 4096  # tree growth iterations (RRT, RRT-Connect); Lazy PRM search rounds / 64
+    resolution: float = 0.02  # rad between checked configurations along an edge
+    margin: float = 0.005  # m of clearance required of every checked configuration
+    shortcut_tries: int = 128  # random shortcut attempts on the found path (0: none)
+    shortcut_length: float = 3.0  # rad: longest edge a shortcut may make
+    path_capacity: int = 256  # waypoints a returned path can hold
+    goals: int = 8  # goal configurations from IK
+    ik_seeds: int = 64
+    ik_iters: int = 64
+    distance_threshold: float = 0.05  # m: the goal region's radius d
+
+    def __post_init__(self):
+        checks = [
+            (self.nodes >= 16, "planner.nodes must be >= 16", self.nodes),
+            (self.roadmap_nodes >= 16, "planner.roadmap_nodes must be >= 16", self.roadmap_nodes),
+            (self.edge_chunk >= 1, "planner.edge_chunk must be >= 1", self.edge_chunk),
+            (self.step > 0, "planner.step must be > 0", self.step),
+            (self.radius > 0, "planner.radius must be > 0", self.radius),
+            (self.shortcut_length > 0, "planner.shortcut_length must be > 0", self.shortcut_length),
+            (self.neighbours >= 1, "planner.neighbours must be >= 1", self.neighbours),
+            (0.0 <= self.goal_bias < 1.0, "planner.goal_bias must be in [0, 1)", self.goal_bias),
+            (self.max_iters >= 1, "planner.max_iters must be >= 1", self.max_iters),
+            (self.resolution > 0, "planner.resolution must be > 0", self.resolution),
+            (self.margin >= 0, "planner.margin must be >= 0", self.margin),
+            (self.shortcut_tries >= 0, "planner.shortcut_tries must be >= 0", self.shortcut_tries),
+            (self.path_capacity >= 2, "planner.path_capacity must be >= 2", self.path_capacity),
+            (self.goals >= 1, "planner.goals must be >= 1", self.goals),
+            (self.ik_seeds >= self.goals, "planner.ik_seeds must be >= planner.goals", self.ik_seeds),
+            (self.ik_iters >= 1, "planner.ik_iters must be >= 1", self.ik_iters),
+            (self.distance_threshold > 0, "planner.distance_threshold must be > 0", self.distance_threshold),
+        ]
+        for ok, message, value in checks:
+            if not ok:
+                raise ValueError(f"{message}, got {value!r}")
+
+    @property
+    def step_samples(self) -> int:
+        """Configurations checked on an edge of length `step` (both ends included)."""
+        return int(np.ceil(self.step / self.resolution)) + 1
+
+    @property
+    def radius_samples(self) -> int:
+        """Configurations checked on a roadmap edge of length `radius`."""
+        return int(np.ceil(self.radius / self.resolution)) + 1
+
+    @property
+    def shortcut_samples(self) -> int:
+        """Configurations checked on a shortcut of length `shortcut_length`."""
+        return int(np.ceil(self.shortcut_length / self.resolution)) + 1
+
+
+class Problem(NamedTuple):
+    """One planning query (a pytree; stack along a leading axis for a batch)."""
+
+    start: jax.Array  # [7]
+    target: jax.Array  # [3] m
+    obstacles: collision.Obstacles
+    goals: jax.Array  # [G, 7] goal configurations (from `goal_set`)
+    goal_ok: jax.Array  # [G] which of them are valid
+
+
+class Result(NamedTuple):
+    """A planner's answer: the path is `path[:length]`, padded by repeating its last waypoint."""
+
+    success: jax.Array  # [] bool
+    path: jax.Array  # [P, 7]
+    length: jax.Array  # [] int, waypoints
+    jd: jax.Array  # [] rad: sum of joint-space steps
+    cd: jax.Array  # [] m: the gripper's path length along the joint-space edges
+    iterations: jax.Array  # [] int: tree iterations, or search rounds
+
+
+def config_free(q: jax.Array, obstacles: collision.Obstacles, margin: float) -> jax.Array:
+    return ~collision.in_collision(q, obstacles, margin)
+
+
+def edge_free(q0, q1, obstacles, cfg: PlannerConfig, samples: int) -> jax.Array:
+    """True when q0 -> q1 is free at every `resolution` (both ends checked); False beyond `samples`."""
+    needed = jnp.ceil(jnp.linalg.norm(q1 - q0) / cfg.resolution)
+    k = jnp.arange(samples, dtype=q0.dtype)
+    t = jnp.minimum(k / jnp.maximum(needed, 1.0), 1.0)
+    qs = q0 + t[:, None] * (q1 - q0)
+    hits = jax.vmap(lambda q: collision.in_collision(q, obstacles, cfg.margin))(qs)
+    return ~jnp.any(hits & (k <= needed)) & (needed <= samples - 1)
+
+
+def goal_set(target, obstacles, key, cfg: PlannerConfig, hint: jax.Array | None = None):
+    """(goals [G, 7], ok [G]): collision-free joint vectors with |g(q) - target| <= d / 2.
+
+    Damped least squares on the gripper position from `ik_seeds` seeds (half about the Panda's home
+    pose, half uniform in the joint box; `hint`, a known goal configuration, replaces the first),
+    joint limits enforced by clipping after every step. The G best converged, collision-free
+    solutions are kept.
+    """
+    n = cfg.ik_seeds
+    k_home, k_box = jax.random.split(key)
+    near = jnp.asarray(panda.HOME, jnp.float32) + jax.random.uniform(k_home, (n // 2, DOF), minval=-1.0, maxval=1.0)
+    box = jax.random.uniform(k_box, (n - n // 2, DOF), minval=Q_MIN, maxval=Q_MAX)
+    seeds = jnp.clip(jnp.concatenate([near, box]), Q_MIN, Q_MAX)
+    if hint is not None:
+        seeds = seeds.at[0].set(hint)
+    position = lambda q: panda.gripper_pose(q).pos  # noqa: E731
+    damping = 0.05
+
+    def solve(q):
+        def body(_, q):
+            err = target - position(q)
+            jac = jax.jacfwd(position)(q)  # [3, 7]
+            dq = jac.T @ jnp.linalg.solve(jac @ jac.T + damping**2 * jnp.eye(3), err)
+            dq = dq * jnp.minimum(1.0, 0.5 / (jnp.linalg.norm(dq) + 1e-9))  # at most 0.5 rad a step
+            return jnp.clip(q + dq, Q_MIN, Q_MAX)
+
+        q = jax.lax.fori_loop(0, cfg.ik_iters, body, q)
+        return q, jnp.linalg.norm(position(q) - target)
+
+    qs, err = jax.vmap(solve)(seeds)
+    ok = (err <= 0.5 * cfg.distance_threshold) & jax.vmap(lambda q: config_free(q, obstacles, cfg.margin))(qs)
+    order = jnp.argsort(jnp.where(ok, err, jnp.inf))[: cfg.goals]
+    return qs[order], ok[order]
+
+
+def make_problem(start, target, obstacles, key, cfg: PlannerConfig, hint=None) -> Problem:
+    goals, ok = goal_set(target, obstacles, key, cfg, hint)
+    return Problem(jnp.asarray(start, jnp.float32), jnp.asarray(target, jnp.float32), obstacles, goals, ok)
+
+
+def path_metrics(path: jax.Array, length: jax.Array, substeps: int = 8) -> tuple[jax.Array, jax.Array]:
+    """(JD, CD) of `path[:length]`: joint-space length, and the gripper's path along the edges."""
+    valid = jnp.arange(path.shape[0] - 1) < length - 1
+    steps = jnp.linalg.norm(path[1:] - path[:-1], axis=-1)
+    jd = jnp.sum(jnp.where(valid, steps, 0.0))
+    t = jnp.arange(substeps + 1, dtype=path.dtype) / substeps
+    fine = path[:-1, None] + t[None, :, None] * (path[1:] - path[:-1])[:, None]  # [P-1, s+1, 7]
+    g = jax.vmap(jax.vmap(lambda q: panda.gripper_pose(q).pos))(fine)
+    seg = jnp.sum(jnp.linalg.norm(g[:, 1:] - g[:, :-1], axis=-1), axis=-1)
+    return jd, jnp.sum(jnp.where(valid, seg, 0.0))
+
+
+def trace(nodes: jax.Array, parent: jax.Array, leaf: jax.Array, capacity: int) -> tuple[jax.Array, jax.Array]:
+    """(indices [capacity], count): the chain leaf, parent(leaf), ... up to a root (parent -1)."""
+
+    def body(carry):
+        k, node, out = carry
+        return k + 1, parent[node], out.at[k].set(node)
+
+    def cond(carry):
+        k, node, _ = carry
+        return (node >= 0) & (k < capacity)
+
+    count, rest, out = jax.lax.while_loop(cond, body, (0, leaf, jnp.zeros(capacity, jnp.int32)))
+    return out, jnp.where(rest >= 0, capacity + 1, count)  # longer than capacity: count > capacity
+
+
+def finish(problem: Problem, path, length, success, iterations, key, cfg: PlannerConfig) -> Result:
+    """Shortcut a found path, pad it with its last waypoint, and measure it."""
+    if cfg.shortcut_tries:
+        path = better_goal(problem, path, length, cfg)
+        path, length = shortcut(path, length, problem.obstacles, key, cfg)
+        path = better_goal(problem, path, length, cfg)
+    last = path[jnp.maximum(length - 1, 0)]
+    path = jnp.where((jnp.arange(path.shape[0]) < length)[:, None], path, last)
+    jd, cd = path_metrics(path, length)
+    nan = jnp.asarray(jnp.nan, path.dtype)
+    return Result(
+        success,
+        path,
+        jnp.where(success, length, 0),
+        jnp.where(success, jd, nan),
+        jnp.where(success, cd, nan),
+        jnp.asarray(iterations, jnp.int32),
+    )
+
+
+def better_goal(problem: Problem, path, length, cfg: PlannerConfig):
+    """End the path at the goal configuration nearest its last-but-one waypoint, if the edge is free."""
+    before = path[jnp.maximum(length - 2, 0)]
+    free = jax.vmap(lambda g: edge_free(before, g, problem.obstacles, cfg, cfg.shortcut_samples))(problem.goals)
+    cost = jnp.where(free & problem.goal_ok, jnp.linalg.norm(problem.goals - before, axis=-1), jnp.inf)
+    best = jnp.argmin(cost)
+    better = (length >= 2) & (cost[best] < jnp.linalg.norm(path[length - 1] - before) - 1e-6)
+    return jnp.where(better, path.at[length - 1].set(problem.goals[best]), path)
+
+
+def shortcut(path, length, obstacles, key, cfg: PlannerConfig):
+    """Random shortcutting, `shortcut_tries` times, alternating two moves when the new edge is free:
+    join two waypoints i < j - 1 (dropping those between), or join two random points on the path
+    (by arc length; the points become waypoints), which cuts the corners vertex joins cannot."""
+    cap = path.shape[0]
+    idx = jnp.arange(cap)
+
+    def vertices(path, length, k):
+        k1, k2 = jax.random.split(k)
+        i = jax.random.randint(k1, (), 0, jnp.maximum(length - 2, 1))
+        j = jnp.minimum(jax.random.randint(k2, (), i + 2, jnp.maximum(length, i + 3)), length - 1)
+        ok = (j > i + 1) & edge_free(path[i], path[j], obstacles, cfg, cfg.shortcut_samples)
+        gap = j - i - 1
+        src = jnp.where(idx <= i, idx, jnp.minimum(idx + gap, cap - 1))
+        return jnp.where(ok, path[src], path), jnp.where(ok, length - gap, length)
+
+    def points(path, length, k):
+        seg = jnp.where(idx[:-1] < length - 1, jnp.linalg.norm(path[1:] - path[:-1], axis=-1), 0.0)
+        ends = jnp.cumsum(seg)  # arc length at the end of each segment
+        u = jnp.sort(jax.random.uniform(k, (2,)) * ends[-1])
+        i, j = jnp.searchsorted(ends, u[0]), jnp.searchsorted(ends, u[1])
+        i, j = jnp.minimum(i, cap - 2), jnp.minimum(j, cap - 2)
+
+        def at(s, u):  # the point at arc length u, on segment s
+            t = jnp.clip((u - (ends[s] - seg[s])) / jnp.maximum(seg[s], 1e-9), 0.0, 1.0)
+            return path[s] + t * (path[s + 1] - path[s])
+
+        a, b = at(i, u[0]), at(j, u[1])
+        new_length = length + 2 - (j - i)
+        ok = (j > i) & (new_length <= cap) & edge_free(a, b, obstacles, cfg, cfg.shortcut_samples)
+        src = jnp.clip(jnp.where(idx <= i, idx, idx + j - i - 2), 0, cap - 1)
+        out = jnp.where((idx == i + 1)[:, None], a, jnp.where((idx == i + 2)[:, None], b, path[src]))
+        return jnp.where(ok, out, path), jnp.where(ok, new_length, length)
+
+    def body(t, carry):
+        path, length = carry
+        k = jax.random.fold_in(key, t)
+        return jax.lax.cond(t % 2 == 0, vertices, points, path, length, k)
+
+    return jax.lax.fori_loop(0, cfg.shortcut_tries, body, (path, length))
+
+
+def dense_path_free(path, length, obstacles, resolution: float = 0.002, samples: int = 4096) -> jax.Array:
+    """Independent re-check of `path[:length]` at a fine resolution and no margin (for validation).
+
+    Edges are checked one after another (`lax.map`) to bound memory; map this over problems too."""
+    valid = jnp.arange(path.shape[0] - 1) < length - 1
+
+    def edge(args):
+        q0, q1, use = args
+        needed = jnp.ceil(jnp.linalg.norm(q1 - q0) / resolution)
+        t = jnp.minimum(jnp.arange(samples) / jnp.maximum(needed, 1.0), 1.0)
+        qs = q0 + t[:, None] * (q1 - q0)
+        hit = jnp.any(jax.vmap(lambda q: collision.in_collision(q, obstacles))(qs)) | (needed >= samples)
+        return ~use | ~hit
+
+    free = jax.lax.map(edge, (path[:-1], path[1:], valid))
+    return jnp.all(free) & ~collision.in_collision(path[0], obstacles)
+
+
+def env_problems(env, problem_keys: jax.Array, start_keys: jax.Array, cfg: PlannerConfig) -> Problem:
+    """Planning problems of a Panda reach env: configuration i from `env.sample_problem(problem_keys[i])`
+    (target, obstacles) started where `env.reset_to` would start it with `start_keys[i]`, so planners
+    and trained policies see the same episodes. The goal set is seeded with the env's own witness."""
+
+    def one(k_problem, k_start):
+        p = env.sample_problem(k_problem)
+        start = env.start_configuration(k_start, p["obstacles"])
+        return make_problem(start, p["target"], p["obstacles"], jax.random.fold_in(k_problem, 7), cfg, p["goal_q"])
+
+    return jax.jit(jax.vmap(one))(problem_keys, start_keys)

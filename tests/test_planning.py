@@ -1,0 +1,147 @@
+"""Batched planners: IK goal sets, collision-free paths (dense re-check), PRM against SciPy's Dijkstra."""
+
+import importlib
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.sparse import csgraph
+
+from mjxrl import plan
+from mjxrl.geometry import collision, panda
+from mjxrl.plan import reach_env
+from mjxrl.planning import PlannerConfig, dense_path_free, env_problems, solve
+
+# small enough for the CPU; the poles scene makes some problems need a way round
+CFG = PlannerConfig(
+    nodes=256,
+    roadmap_nodes=96,
+    radius=3.0,
+    neighbours=6,
+    max_iters=300,
+    shortcut_tries=16,
+    path_capacity=64,
+    goals=4,
+    ik_seeds=16,
+    ik_iters=48,
+)
+N = 6
+prm_module = importlib.import_module("mjxrl.planning.prm")  # the module, not the function of that name
+
+
+@pytest.fixture(scope="module")
+def problems():
+    env = reach_env("panda_poles")
+    keys = jax.random.split(jax.random.PRNGKey(3), N)
+    return env_problems(env, keys, jax.random.split(jax.random.PRNGKey(4), N), CFG)
+
+
+@pytest.fixture(scope="module")
+def results(problems):
+    keys = jax.random.split(jax.random.PRNGKey(5), N)
+    return {name: solve(name, problems, keys, CFG) for name in ("rrt", "rrtc", "prm", "lazyprm")}
+
+
+def test_goal_set_reaches_the_target_within_d(problems):
+    ok = np.asarray(problems.goal_ok)
+    assert ok.any(1).all()
+    g = jax.vmap(jax.vmap(lambda q: panda.gripper_pose(q).pos))(problems.goals)
+    err = np.linalg.norm(np.asarray(g) - np.asarray(problems.target)[:, None], axis=-1)
+    assert np.all(err[ok] <= CFG.distance_threshold)
+    goals = np.asarray(problems.goals)[ok]
+    assert np.all(goals >= panda.Q_MIN - 1e-6) and np.all(goals <= panda.Q_MAX + 1e-6)
+    free = jax.vmap(jax.vmap(lambda q, o: ~collision.in_collision(q, o), (0, None)))(problems.goals, problems.obstacles)
+    assert np.all(np.asarray(free)[ok])
+
+
+@pytest.mark.parametrize("name", ["rrt", "rrtc", "prm", "lazyprm"])
+def test_paths_are_free_and_join_start_to_goal_region(name, problems, results):
+    r = results[name]
+    success = np.asarray(r.success)
+    assert success.mean() >= 0.5, f"{name} solved {success.sum()} of {N}"
+    free = jax.jit(jax.vmap(dense_path_free))(r.path, r.length, problems.obstacles)
+    assert np.all(np.asarray(free)[success])
+    for i in np.flatnonzero(success):
+        n = int(r.length[i])
+        path = np.asarray(r.path[i, :n])
+        np.testing.assert_allclose(path[0], np.asarray(problems.start[i]), atol=1e-6)
+        end = np.asarray(panda.gripper_pose(jnp.asarray(path[-1])).pos)
+        assert np.linalg.norm(end - np.asarray(problems.target[i])) <= CFG.distance_threshold
+        np.testing.assert_allclose(float(r.jd[i]), np.linalg.norm(np.diff(path, axis=0), axis=1).sum(), rtol=1e-5)
+
+
+def test_prm_shortest_path_matches_scipy(problems):
+    """Our Dijkstra on the checked roadmap against SciPy's on the same graph."""
+    cfg = CFG
+    key = jax.random.PRNGKey(11)
+    for i in range(3):
+        p = jax.tree.map(lambda x, i=i: x[i], problems)
+        verts, ok, nbr, cand, lengths = prm_module.roadmap(p, key, cfg)
+
+        def check(args, p=p):
+            a, ends = args
+            return jax.vmap(lambda b: prm_module.edge_free(a, b, p.obstacles, cfg, cfg.radius_samples))(ends)
+
+        edge_ok = cand & jax.lax.map(check, (verts, verts[nbr]))
+        w = prm_module._weights(verts.shape[0], nbr, edge_ok, lengths)
+        dist, parent, goal = prm_module.dijkstra(w, 0, prm_module._is_goal(p, ok))
+        dense = np.asarray(w, np.float64)
+        ref = csgraph.dijkstra(np.where(np.isfinite(dense), dense, 0.0), directed=False, indices=0)
+        goals = np.flatnonzero(np.asarray(prm_module._is_goal(p, ok)))
+        best = ref[goals].min()
+        if not np.isfinite(best):
+            assert int(goal) < 0
+            continue
+        assert int(goal) in goals
+        np.testing.assert_allclose(float(dist[goal]), best, rtol=1e-5)
+        # the parent chain walks back to the start and adds up to the distance
+        node, total = int(goal), 0.0
+        while node != 0:
+            total += dense[node, int(parent[node])]
+            node = int(parent[node])
+        np.testing.assert_allclose(total, best, rtol=1e-5)
+
+
+def test_lazy_prm_finds_the_eager_prm_path():
+    """On the same roadmap (same key), Lazy PRM's shortest valid path has PRM's length."""
+    env = reach_env("panda_cuboid")
+    cfg = PlannerConfig(**{**CFG.__dict__, "shortcut_tries": 0, "max_iters": 64 * 40})
+    keys = jax.random.split(jax.random.PRNGKey(8), 4)
+    problems = env_problems(env, keys, jax.random.split(jax.random.PRNGKey(9), 4), cfg)
+    eager = solve("prm", problems, keys, cfg)
+    lazy = solve("lazyprm", problems, keys, cfg)
+    np.testing.assert_array_equal(np.asarray(eager.success), np.asarray(lazy.success))
+    s = np.asarray(eager.success)
+    np.testing.assert_allclose(np.asarray(eager.jd)[s], np.asarray(lazy.jd)[s], rtol=1e-5)
+
+
+def test_plan_cli(tmp_path, capsys, results):
+    """The CLI on the fixture's settings and shapes (so its compiled planners are reused)."""
+    out = tmp_path / "plan.json"
+    settings = [f"planner.{k}={v}" for k, v in CFG.__dict__.items()]
+    assert plan.main(["panda", "planner=rrtc", "env=panda_poles", f"n={N}", f"out={out}", *settings]) == 0
+    last = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert last["planners"]["rrtc"]["problems"] == N
+    saved = json.loads(out.read_text())
+    assert len(saved["problems"]) == N and len(saved["results"]["rrtc"]["paths"]) == N
+    # the written problems are solved again from the file: the same starts, targets and obstacles
+    assert plan.main(["panda", "planner=rrt", f"problems={out}", f"out={tmp_path / 'again.json'}", *settings]) == 0
+    again = json.loads((tmp_path / "again.json").read_text())
+    for a, b in zip(saved["problems"], again["problems"], strict=True):
+        np.testing.assert_allclose(a["start"], b["start"], atol=1e-6)
+        np.testing.assert_allclose(a["boxes"], b["boxes"], atol=1e-6)
+    capsys.readouterr()
+    for bad in (
+        ["arm"],
+        ["panda", "planner=astar"],
+        ["panda", "planner.nodes=x"],
+        ["panda", "planner.step=-1"],
+        ["panda", "env=brax"],
+        ["panda", "problems=/nonexistent.json"],
+        ["panda", "speed=3"],
+    ):
+        assert plan.main(bad) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("error: ") and len(err.splitlines()) == 1, err
