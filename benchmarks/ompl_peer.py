@@ -13,8 +13,20 @@ Runs in worker processes without JAX: everything a worker needs is plain NumPy (
 import math
 import time
 
-import numba
 import numpy as np
+
+try:
+    import numba
+
+    CHECKER = "numba"
+except ImportError:  # the peer still runs, on the NumPy model (about 40x slower a state)
+
+    class numba:  # noqa: N801  (stands in for the module: njit leaves functions as they are)
+        @staticmethod
+        def njit(**_):
+            return lambda f: f
+
+    CHECKER = "numpy"
 
 # OMPL's PRM grows its roadmap in a second thread, which dead-locks on a Python validity checker in
 # the 2.0.1 bindings (solve() keeps the GIL); LazyPRM is not bound. So the peers are RRT and RRTConnect.
@@ -146,6 +158,14 @@ def checker(model: dict, boxes: np.ndarray, floor: float, margin: float):
         float(m["hand_yaw"]),
         int(m["floor_from"]),
     )
+
+    if CHECKER == "numpy":
+        from numpy_collision import numpy_in_collision
+
+        def valid(q) -> bool:
+            return not numpy_in_collision(np.asarray(q, np.float64)[None], args[0], float(floor), m, margin)[0]
+
+        return valid
 
     def valid(q) -> bool:
         return not in_collision(np.asarray(q, np.float64), *args)

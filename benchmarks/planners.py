@@ -38,8 +38,8 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 from common import header, write  # noqa: E402
 from numpy_collision import model_constants  # noqa: E402
+from ompl_peer import CHECKER, solve_set  # noqa: E402
 from ompl_peer import PLANNERS as OMPL_PLANNERS  # noqa: E402
-from ompl_peer import solve_set  # noqa: E402
 
 from mjxrl.geometry import panda  # noqa: E402
 from mjxrl.plan import reach_env  # noqa: E402
@@ -146,6 +146,7 @@ def main() -> None:
         parser.error("need --n >= 1, 0 <= --n-ompl <= --n, --workers >= 1, --time-limit > 0")
     cfg = PlannerConfig()
     record = header(args.name)
+    record["ompl_checker"] = CHECKER
     record.update(
         config={k: getattr(cfg, k) for k in cfg.__dataclass_fields__},
         n=args.n,

@@ -71,7 +71,8 @@ def run_pair(env_name: str, algo: str, args, scale: dict, out: Path) -> dict:
     cfg = config.load(overrides)
     env, learner = train.build(cfg)
     train.run(cfg, env, learner)
-    result = evaluate.evaluate_run({**evaluate.DEFAULTS, **scale["eval"], "run": run_dir})
+    # the safety table needs no planners (smoothness is benchmarks/planners.py's and the evaluate CLI's)
+    result = evaluate.evaluate_run({**evaluate.DEFAULTS, **scale["eval"], "run": run_dir, "planners": ()})
     (run_dir / "evaluation.md").write_text(evaluate.markdown(result))
     row = {k: result[k] for k in ROW_KEYS}
     row.update(env=env_name, key=key, overrides=overrides[3:], wall_s=round(time.perf_counter() - tick, 1))

@@ -51,7 +51,7 @@ DEFAULTS = {
     "batch": 5000,
     "planners": ("rrt", "prm"),
 }
-PLAN_BATCH = 512  # planning problems per compiled call
+PLAN_BATCH = 256  # planning problems per compiled call (PRM needs about 3 GB for 256)
 
 # Thesis, Tables 5.4 and 5.5 (rho_find, rho_collide). In its last two rows (TD3 and SAC on two
 # variable poles) the columns are evidently swapped (a rho_find above 1); they are shown as printed.
