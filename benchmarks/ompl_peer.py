@@ -10,8 +10,14 @@ configurations (`ob.GoalStates`); paths are simplified by OMPL's `PathSimplifier
 Runs in worker processes without JAX: everything a worker needs is plain NumPy (`model_constants`).
 """
 
+import ctypes
 import math
+import os
+import shutil
+import subprocess
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -19,14 +25,22 @@ try:
     import numba
 
     CHECKER = "numba"
-except ImportError:  # the peer still runs, on the NumPy model (about 40x slower a state)
+except ImportError:  # then the same model in C (peer/checker.c, built with the system's cc), else NumPy
 
     class numba:  # noqa: N801  (stands in for the module: njit leaves functions as they are)
         @staticmethod
         def njit(**_):
             return lambda f: f
 
-    CHECKER = "numpy"
+    CHECKER = "c" if shutil.which("cc") else "numpy"
+
+
+def _c_library():
+    source = Path(__file__).resolve().parent / "peer" / "checker.c"
+    lib = Path(tempfile.gettempdir()) / f"mjxrl_checker_{os.getpid()}.so"
+    subprocess.run(["cc", "-O2", "-shared", "-fPIC", "-o", str(lib), str(source), "-lm"], check=True)
+    return ctypes.CDLL(str(lib))
+
 
 # OMPL's PRM grows its roadmap in a second thread, which dead-locks on a Python validity checker in
 # the 2.0.1 bindings (solve() keeps the GIL); LazyPRM is not bound. So the peers are RRT and RRTConnect.
@@ -158,6 +172,41 @@ def checker(model: dict, boxes: np.ndarray, floor: float, margin: float):
         float(m["hand_yaw"]),
         int(m["floor_from"]),
     )
+
+    if CHECKER == "c":
+        lib = _c_library()
+        keep = [np.ascontiguousarray(a) for a in args if isinstance(a, np.ndarray)]  # alive with the closure
+        boxes_c, frame_c, local_c, radius_c, capf_c, cape_c, capr_c, pairs_c, dha_c, dhd_c, dhal_c = keep
+        ptr = lambda a: a.ctypes.data_as(ctypes.c_void_p)  # noqa: E731
+        fixed = (
+            ptr(boxes_c),
+            boxes_c.shape[0],
+            ctypes.c_double(args[1]),
+            ctypes.c_double(args[2]),
+            ptr(frame_c),
+            ptr(local_c),
+            ptr(radius_c),
+            frame_c.shape[0],
+            ptr(capf_c),
+            ptr(cape_c),
+            ptr(capr_c),
+            capf_c.shape[0],
+            ptr(pairs_c),
+            pairs_c.shape[0],
+            ptr(dha_c),
+            ptr(dhd_c),
+            ptr(dhal_c),
+            ctypes.c_double(args[-2]),
+            args[-1],
+        )
+        fn = lib.in_collision
+        qbuf = np.zeros(7)
+
+        def valid(q, keep=keep) -> bool:
+            qbuf[:] = q
+            return not fn(ptr(qbuf), *fixed)
+
+        return valid
 
     if CHECKER == "numpy":
         from numpy_collision import numpy_in_collision
