@@ -161,7 +161,7 @@ def main() -> None:
         k_problems, k_starts, k_plan = jax.random.split(jax.random.PRNGKey(SEED), 3)
         tick = time.perf_counter()
         problems = jax.block_until_ready(
-            env_problems(env, jax.random.split(k_problems, args.n), jax.random.split(k_starts, args.n), cfg)
+            pad_boxes(env_problems(env, jax.random.split(k_problems, args.n), jax.random.split(k_starts, args.n), cfg))
         )
         row = {
             "goal_set_seconds": time.perf_counter() - tick,
