@@ -61,7 +61,8 @@ def test_paths_are_free_and_join_start_to_goal_region(name, problems, results):
     r = results[name]
     success = np.asarray(r.success)
     assert success.mean() >= 0.5, f"{name} solved {success.sum()} of {N}"
-    free = jax.jit(jax.vmap(dense_path_free))(r.path, r.length, problems.obstacles)
+    longest = int(np.max(np.asarray(r.length)))  # the padding repeats the last waypoint: no need to check it
+    free = jax.jit(jax.vmap(dense_path_free))(r.path[:, : max(longest, 2)], r.length, problems.obstacles)
     assert np.all(np.asarray(free)[success])
     for i in np.flatnonzero(success):
         n = int(r.length[i])

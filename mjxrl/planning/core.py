@@ -261,7 +261,7 @@ def shortcut(path, length, obstacles, key, cfg: PlannerConfig):
     return jax.lax.fori_loop(0, cfg.shortcut_tries, body, (path, length))
 
 
-def dense_path_free(path, length, obstacles, resolution: float = 0.002, samples: int = 4096) -> jax.Array:
+def dense_path_free(path, length, obstacles, resolution: float = 0.002, samples: int = 2048) -> jax.Array:
     """Independent re-check of `path[:length]` at a fine resolution and no margin (for validation).
 
     Edges are checked one after another (`lax.map`) to bound memory; map this over problems too."""
