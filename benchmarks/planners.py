@@ -24,6 +24,7 @@ problems both solved of our JD over OMPL's).
 import argparse
 import math
 import multiprocessing
+import os
 import sys
 import time
 from pathlib import Path
@@ -155,7 +156,10 @@ def main() -> None:
         sets={},
     )
     model = model_constants()
+    jax.devices()  # this process keeps the accelerator; the OMPL workers (spawned below) must not take it
+    os.environ["JAX_PLATFORMS"] = "cpu"
     pool = multiprocessing.get_context("spawn").Pool(args.workers)
+    del os.environ["JAX_PLATFORMS"]
     for set_name in args.sets:
         env = reach_env(set_name)
         k_problems, k_starts, k_plan = jax.random.split(jax.random.PRNGKey(SEED), 3)
