@@ -211,6 +211,9 @@ def main() -> None:
                 entry["success_vs_ompl"] = float(our_success.mean()) / max(float(success.mean()), 1e-9)
                 entry["jd_ratios"] = (our_jd[both] / jd[both]).tolist()
             row["planners"][name] = entry
+            record["sets"][set_name] = row  # written after every planner: a cut-off run keeps what it measured
+            record["ratios"] = ratios(record)
+            write(args.name, record, args.out)
             o = entry.get("ompl", {})
             print(
                 f"{set_name:>13} {name:>8}: ours {mine['success_rate']:.3f} {mine['ms_per_problem']:.3f} ms/problem"
@@ -218,9 +221,6 @@ def main() -> None:
                 + (f" | ompl {o['success_rate']:.3f} {o['median_ms']:.1f} ms median" if o else ""),
                 flush=True,
             )
-        record["sets"][set_name] = row
-        record["ratios"] = ratios(record)
-        write(args.name, record, args.out)
     pool.close()
     print(f"wrote {write(args.name, record, args.out)}")
 

@@ -113,8 +113,11 @@ def lazy_prm(problem: Problem, key: jax.Array, cfg: PlannerConfig) -> Result:
         a, b = idx[:-1], idx[1:]
         on_path = (jnp.arange(cap - 1) < length - 1) & (goal >= 0)
         todo = on_path & ~checked[a, b]
-        free = jax.vmap(lambda i, j, t: ~t | edge_free(verts[i], verts[j], problem.obstacles, cfg, cfg.radius_samples))(
-            a, b, todo
+        # the path's edges in chunks of `edge_chunk` (all 255 at once needed 67 GB for 1024 problems)
+        free = jax.lax.map(
+            lambda e: ~e[2] | edge_free(verts[e[0]], verts[e[1]], problem.obstacles, cfg, cfg.radius_samples),
+            (a, b, todo),
+            batch_size=cfg.edge_chunk,
         )
         bad = todo & ~free
         w = w.at[a, b].set(jnp.where(bad, jnp.inf, w[a, b])).at[b, a].set(jnp.where(bad, jnp.inf, w[b, a]))
