@@ -128,6 +128,8 @@ def test_stop_kill_resume_ends_like_an_uninterrupted_run(tmp_path):
         assert evaluate.main([f"run={run}", *args]) == 0
     ea = json.loads((straight / "evaluation.json").read_text())
     eb = json.loads((stopped / "evaluation.json").read_text())
+    for e in (ea, eb):
+        e["smoothness"].pop("seconds")  # wall time, the one figure that may differ
     assert {k: v for k, v in ea.items() if k not in ("run", "seconds")} == {
         k: v for k, v in eb.items() if k not in ("run", "seconds")
     }
