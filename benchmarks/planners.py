@@ -177,17 +177,9 @@ def main() -> None:
             mine, result = ours(name, problems, keys, cfg)
             entry = {"ours": mine}
             if name in OMPL_PLANNERS and args.n_ompl:
-                parts = pool.map(
-                    solve_set,
-                    ompl_jobs(set_name, problems, cfg, args.n_ompl, name, args.time_limit, args.workers, model),
-                )
-                index = [
-                    p["index"]
-                    for job in ompl_jobs(
-                        set_name, problems, cfg, args.n_ompl, name, args.time_limit, args.workers, model
-                    )
-                    for p in job["problems"]
-                ]
+                jobs = ompl_jobs(set_name, problems, cfg, args.n_ompl, name, args.time_limit, args.workers, model)
+                parts = pool.map(solve_set, jobs)
+                index = [p["index"] for job in jobs for p in job["problems"]]
                 merged = {k: [v for part in parts for v in part[k]] for k in ("success", "seconds", "jd")}
                 order = np.argsort(index)
                 success = np.asarray(merged["success"])[order]

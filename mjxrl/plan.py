@@ -35,6 +35,7 @@ from mjxrl.geometry import collision
 from mjxrl.planning import PLANNERS, PlannerConfig, env_problems, make_problem, solve
 from mjxrl.registry import ENVS
 
+DEFAULT_PLANNER = PlannerConfig()
 KEYS = {"planner": "rrtc", "env": "panda", "n": "64", "seed": "0", "problems": None, "out": None}
 
 
@@ -42,16 +43,14 @@ def parse_args(argv: list[str]) -> tuple[dict, PlannerConfig]:
     if not argv or argv[0] != "panda":
         raise config.ConfigError("the first argument names the robot: python -m mjxrl.plan panda [key=value ...]")
     args, planner = dict(KEYS), {}
-    fields = {f.name: f.type for f in dataclasses.fields(PlannerConfig)}
+    fields = [f.name for f in dataclasses.fields(PlannerConfig)]
     for item in argv[1:]:
         key, eq, value = item.partition("=")
         if key.startswith("planner.") and eq:
             name = key.removeprefix("planner.")
             if name not in fields:
                 raise config.ConfigError(f"unknown planner setting '{name}'; allowed: {', '.join(fields)}")
-            cast = {"int": int, "float": float}[
-                fields[name] if isinstance(fields[name], str) else fields[name].__name__
-            ]
+            cast = type(getattr(DEFAULT_PLANNER, name))  # int or float, as the field's default
             try:
                 planner[name] = cast(value)
             except ValueError:
