@@ -22,6 +22,10 @@ Writes `DIR/evaluation.json` and `DIR/evaluation.md` (a table like the thesis' T
 its figures beside ours). Keys: run=DIR (required), n_configs=500, repeats=10, safety_configs=1000,
 seed=<eval_seed>, seed_index=0 (which seed of a `seeds=K` run), batch=5000 (episodes per compiled call),
 planners=rrt,prm (any of rrt, rrtc, prm, lazyprm, or none), planner.KEY=VALUE (`PlannerConfig` fields).
+
+A run on `env=omni_primitive` is evaluated by primitive instead: `runs=100` episodes of each of its
+primitives from seeded start offsets, the mean final distance (cm) and angle (deg) errors and
+successes / runs per primitive, the navigation paper's Table 1 beside (`mjxrl/primitives.py`).
 """
 
 import json
@@ -36,7 +40,7 @@ import yaml
 
 import envs  # noqa: F401  (quiet mujoco.mjx import, XLA flags)
 from agents.evaluation import run_episodes
-from mjxrl import config, plan
+from mjxrl import config, plan, primitives
 from mjxrl.checkpoint import Checkpointer
 from mjxrl.planning import PLANNERS, PlannerConfig, env_problems, solve
 from mjxrl.train import _Program, build
@@ -50,6 +54,7 @@ DEFAULTS = {
     "seed_index": 0,
     "batch": 5000,
     "planners": ("rrt", "prm"),
+    "runs": 100,
 }
 PLAN_BATCH = 256  # planning problems per compiled call (PRM needs about 3 GB for 256)
 
@@ -91,7 +96,7 @@ def parse_args(argv: list[str]) -> dict:
             raise config.ConfigError(f"{key} must be an integer, got {value!r}") from None
     if args["run"] is None:
         raise config.ConfigError("run=DIR is required (a directory written by python -m mjxrl.train)")
-    for key in ("n_configs", "repeats", "safety_configs", "batch"):
+    for key in ("n_configs", "repeats", "safety_configs", "batch", "runs"):
         if args[key] <= 0:
             raise config.ConfigError(f"{key} must be > 0, got {args[key]}")
     args["planner"] = plan.parse_args(["panda", *planner_args])[1]
@@ -141,6 +146,8 @@ def episodes(env, policy, problems: dict, start_keys: jax.Array, batch: int) -> 
 
 def evaluate_run(args: dict) -> dict:
     cfg, env, learner, state, step = load_run(args["run"], args["seed_index"])
+    if hasattr(env, "primitive_names"):
+        return evaluate_primitives(args, cfg, env, learner, state, step)
     if not hasattr(env, "sample_problem"):
         raise config.ConfigError(f"env '{cfg.env_name}' has no configurations to evaluate by this protocol")
     seed = cfg.run.eval_seed if args["seed"] is None else args["seed"]
@@ -204,6 +211,27 @@ def evaluate_run(args: dict) -> dict:
             result["per_config"],
         )
     return result
+
+
+def evaluate_primitives(args: dict, cfg, env, learner, state, step) -> dict:
+    """The omni base's movement primitives: `runs` episodes each, errors and successes per primitive."""
+    seed = cfg.run.eval_seed if args["seed"] is None else args["seed"]
+    tick = time.perf_counter()
+    table = primitives.evaluate(env, lambda obs: learner.policy(state, obs), args["runs"], seed)
+    return {
+        "run": str(args["run"]),
+        "env": cfg.env_name,
+        "algo": cfg.algo_name,
+        "env_steps": step,
+        "payload_mass": env.config.payload_mass,
+        "seed": seed,
+        "runs": args["runs"],
+        "success_distance": env.config.success_distance,
+        "success_angle": env.config.success_angle,
+        "primitives": table,
+        "success_rate": float(np.mean([r["success_rate"] for r in table.values()])),
+        "seconds": round(time.perf_counter() - tick, 2),
+    }
 
 
 def smoothness(env, problem_keys, start_keys, model_jd, model_cd, planners, cfg, per_config: dict) -> dict:
@@ -325,6 +353,17 @@ def smoothness_markdown(result: dict) -> list[str]:
 
 def markdown(result: dict) -> str:
     env, algo = result["env"], result["algo"]
+    if "primitives" in result:
+        payload = f"payload {result['payload_mass']:g} kg" if result["payload_mass"] > 0 else "no payload"
+        lines = primitives.markdown(result["primitives"], f"Movement primitives: {algo} on {env}, {payload}")
+        lines += [
+            "",
+            f"{result['runs']} runs a primitive from seeded start offsets, {result['env_steps']:,} env steps of "
+            f"training; success: final distance <= {result['success_distance']:g} m and angle <= "
+            f"{result['success_angle']:g} deg. Paper: Table 1 of the hierarchical navigation paper (PILCO on a "
+            "Robotino; its runs / total).",
+        ]
+        return "\n".join(lines) + "\n"
     thesis = THESIS.get(env, {}).get(algo)
     t_find, t_collide = (f"{thesis[0]:g}", f"{thesis[1]:g}") if thesis else ("-", "-")
     lines = [
@@ -359,7 +398,10 @@ def main(argv: list[str] | None = None) -> int:
     run_dir = args["run"]
     (run_dir / "evaluation.json").write_text(json.dumps(result, indent=2) + "\n")
     (run_dir / "evaluation.md").write_text(markdown(result))
-    figures = f"rho_find {result['rho_find']:.3f}  rho_collide {result['rho_collide']:.3f}"
+    if "primitives" in result:
+        figures = f"success {result['success_rate']:.3f} over {len(result['primitives'])} primitives"
+    else:
+        figures = f"rho_find {result['rho_find']:.3f}  rho_collide {result['rho_collide']:.3f}"
     where = run_dir / "evaluation.json"
     print(f"{result['algo']} on {result['env']}: {figures}  ({result['seconds']:.0f} s) -> {where}")
     return 0

@@ -44,11 +44,13 @@ ALGOS = Registry("algo")
 def _register_builtins() -> None:
     from agents import ppo, sac, td3
     from envs import brax_env
+    from envs.omni import primitive
     from envs.panda import reach
 
     ENVS.register("panda", reach.ReachConfig, reach.PandaReach)
     for name in reach.SCENE_ENVS:
         ENVS.register(name, reach.scene_config(name), reach.PandaReach)
+    ENVS.register("omni_primitive", primitive.PrimitiveConfig, primitive.OmniPrimitive)
     ENVS.register("brax", brax_env.BraxConfig, brax_env.BraxEnv)
     ALGOS.register("ppo", ppo.PPOConfig, ppo.make)
     ALGOS.register("sac", sac.SACConfig, sac.make)

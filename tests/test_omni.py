@@ -1,0 +1,137 @@
+"""The omni base: drive kinematics, the MJX model against them, payload effects, the primitive task."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from envs.omni import model as omni_model
+from envs.omni.primitive import PRIMITIVES, OmniPrimitive, PrimitiveConfig
+from mjxrl.geometry import omni
+
+R_W, R_B, GEAR = 0.040, 0.132, 16.0  # ../shared/MISSION.md
+
+
+def mission_rpm(vx, vy, w):
+    """The drive model's inverse kinematics as MISSION.md writes it (motor rpm)."""
+    k = 60 * GEAR / (2 * np.pi * R_W)
+    s = np.sqrt(3) / 2
+    return np.array([(-s * vx + vy / 2 + R_B * w) * k, (-vy + R_B * w) * k, (s * vx + vy / 2 + R_B * w) * k])
+
+
+@pytest.fixture(scope="module")
+def env():
+    return OmniPrimitive(PrimitiveConfig())
+
+
+@pytest.fixture(scope="module")
+def step(env):
+    return jax.jit(env.step)
+
+
+def test_kinematics_match_the_drive_model_and_invert_exactly():
+    rng = np.random.default_rng(0)
+    v = rng.uniform(-0.3, 0.3, (50, 3))
+    rpm = np.asarray(omni.motor_rpm(jnp.asarray(v)))
+    np.testing.assert_allclose(rpm, np.stack([mission_rpm(*x) for x in v]), rtol=1e-5, atol=1e-3)
+    np.testing.assert_allclose(np.asarray(omni.body_velocity(omni.wheel_speeds(jnp.asarray(v)))), v, atol=1e-6)
+    # pure forward motion: wheel 2 stands, wheels 1 and 3 turn opposite ways at sqrt3/2 vx / r_w
+    fwd = np.asarray(omni.wheel_speeds(jnp.array([0.2, 0.0, 0.0])))
+    np.testing.assert_allclose(fwd, [-np.sqrt(3) / 2 * 0.2 / R_W, 0.0, np.sqrt(3) / 2 * 0.2 / R_W], atol=1e-6)
+    # the paper's bound: 827 motor rpm is 5.41 rad/s at the wheel
+    assert omni.MAX_WHEEL_SPEED == pytest.approx(827 * 2 * np.pi / 60 / 16)
+
+
+def test_integrate_matches_a_fine_euler_integration():
+    pose, v, t = np.array([0.3, -0.2, 0.7]), np.array([0.1, 0.05, 0.4]), 2.0
+    p = pose.copy()
+    n = 20000
+    for _ in range(n):
+        c, s = np.cos(p[2]), np.sin(p[2])
+        p = p + t / n * np.array([c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]])
+    np.testing.assert_allclose(np.asarray(omni.integrate(jnp.asarray(pose), jnp.asarray(v), t)), p, atol=1e-4)
+
+
+def test_wheel_loads_balance_force_and_moment():
+    for mass, xy in [(0.0, (0.0, 0.0)), (4.0, (0.1, 0.05)), (3.0, (-0.05, 0.08))]:
+        loads = omni_model.wheel_loads(mass, xy)
+        wheels = R_B * np.stack([np.cos(np.deg2rad([60, 180, 300])), np.sin(np.deg2rad([60, 180, 300]))], 1)
+        total = (11.0 + mass) * 9.81
+        assert loads.sum() == pytest.approx(total)
+        com = np.array(xy) * mass / (11.0 + mass)
+        np.testing.assert_allclose(loads @ wheels, total * com, atol=1e-9)
+    np.testing.assert_allclose(omni_model.wheel_loads(0.0, (0, 0)), 11 * 9.81 / 3)
+    with pytest.raises(ValueError, match="lifts a wheel"):
+        omni_model.build(payload_mass=20.0, payload_xy=(0.3, 0.0))
+
+
+def test_slow_constant_wheel_speeds_move_the_base_as_the_kinematics_predict(env, step):
+    """Tolerance: body velocity within 1.5 % of the kinematics once settled; pose after 3 s within
+    1 cm and 1 deg (the motors' response lags the command by about 60 ms)."""
+    v = jnp.array([0.05, -0.03, 0.1])
+    action = omni.wheel_speeds(v) / omni.MAX_WHEEL_SPEED
+    state = env.reset_to(jnp.int32(0), jax.random.PRNGKey(0))
+    for _ in range(3):
+        state = step(state, action)
+    q, qv = np.asarray(state.pipeline_state.qpos[:3]), np.asarray(state.pipeline_state.qvel[:3])
+    c, s = np.cos(q[2]), np.sin(q[2])
+    v_body = np.array([c * qv[0] + s * qv[1], -s * qv[0] + c * qv[1], qv[2]])
+    np.testing.assert_allclose(v_body, np.asarray(v), rtol=0.015, atol=2e-4)
+    predicted = np.asarray(omni.integrate(jnp.zeros(3), v, 3.0))
+    assert np.linalg.norm(q[:2] - predicted[:2]) < 0.01
+    assert abs(np.rad2deg(q[2] - predicted[2])) < 1.0
+    # a kinematic teleport would match exactly: the physics lags
+    assert np.linalg.norm(q[:2] - predicted[:2]) > 1e-3
+
+
+def test_a_payload_changes_what_the_same_command_does(env, step):
+    commands = [jnp.array([-1.0, 0.0, 1.0])] * 2 + [jnp.array([1.0, -1.0, 0.0])] * 2 + [jnp.array([0.0, 1.0, -1.0])]
+
+    def final(e, st):
+        state = e.reset_to(jnp.int32(0), jax.random.PRNGKey(0))
+        for a in commands:
+            state = st(state, a)
+        return np.asarray(state.pipeline_state.qpos[:3])
+
+    bare = final(env, step)
+    loaded_env = OmniPrimitive(PrimitiveConfig(payload_mass=5.0, payload_x=0.1, payload_y=0.05))
+    moved_env = OmniPrimitive(PrimitiveConfig(payload_mass=5.0, payload_x=-0.08, payload_y=-0.06))
+    loaded, moved = final(loaded_env, jax.jit(loaded_env.step)), final(moved_env, jax.jit(moved_env.step))
+    for a, b in [(bare, loaded), (loaded, moved)]:
+        assert np.linalg.norm(a[:2] - b[:2]) > 0.005 or abs(a[2] - b[2]) > np.deg2rad(0.5)
+
+
+def test_reward_observation_and_success_follow_their_definitions(env, step):
+    cfg = env.config
+    state = env.reset_to(jnp.int32(list(PRIMITIVES).index("left_1m")), jax.random.PRNGKey(3))
+    np.testing.assert_allclose(np.asarray(state.info["goal"]), [0.0, 1.0, 0.0], atol=1e-7)
+    np.testing.assert_allclose(np.asarray(state.obs[:3]), [0.0, 1.0, 0.0], atol=1e-6)  # goal 1 m to the left
+    assert state.obs[6 + 3 + 3] == 1.0 and float(state.obs[6:14].sum()) == 1.0  # one-hot: left_1m is index 3
+    state = step(state, jnp.array([0.6, -0.6, 0.6]))
+    q = np.asarray(state.pipeline_state.qpos[:3])
+    sq = q[0] ** 2 + (q[1] - 1.0) ** 2 + ((q[2] + np.pi) % (2 * np.pi) - np.pi) ** 2
+    assert float(state.reward) == pytest.approx(np.exp(-sq / (2 * cfg.reward_c**2)), rel=1e-5)
+    assert float(state.done) == 0.0 and float(state.metrics["success"]) == 0.0
+    assert float(state.metrics["dist_err"]) == pytest.approx(np.hypot(q[0], q[1] - 1.0), rel=1e-5)
+    # an episode ends after max_steps; success needs the final pose within the tolerances
+    for _ in range(cfg.max_steps - 1):
+        state = step(state, jnp.zeros(3))
+    assert float(state.done) == 1.0
+    ok = float(state.metrics["dist_err"]) <= cfg.success_distance and float(state.metrics["angle_err"]) <= np.deg2rad(
+        cfg.success_angle
+    )
+    assert float(state.metrics["success"]) == float(ok)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"primitives": "forward_1m,sideways"}, "env.primitives"),
+        ({"ctrl_dt": 0.015}, "multiple of env.sim_dt"),
+        ({"payload_mass": 10.0, "payload_x": 0.3}, "lifts a wheel"),
+        ({"reward_c": 0.0}, "reward_c"),
+    ],
+)
+def test_bad_configs_are_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        PrimitiveConfig(**kwargs)
