@@ -1,5 +1,6 @@
-"""Plan with the batched planners: `python -m mjxrl.plan panda [key=value ...]`.
+"""Plan with the batched planners: `python -m mjxrl.plan panda|grid [key=value ...]`.
 
+    python -m mjxrl.plan grid map=envs/omni/maps/lab.txt start=0,17 goal=8,0
     python -m mjxrl.plan panda planner=rrtc env=panda_cuboid n=64
     python -m mjxrl.plan panda planner=prm problems=problems.json out=result.json planner.nodes=512
 
@@ -17,6 +18,15 @@ Keys:
                (`out` files hold their problems in this form, so a batch can be solved again)
   out=FILE     write problems, per-problem results and paths as JSON
   planner.KEY=VALUE  any field of `mjxrl.planning.PlannerConfig` (nodes, step, radius, ...)
+
+Grid keys (value iteration over the omni base's eight primitives, `mjxrl/planning/grid_vi.py`):
+  map=FILE     an ASCII map (.txt: '#' occupied, '.' free, optional S and G marks) or a ROS
+               map_server .yaml (PGM or PNG image), resampled to cell=0.25 m cells
+  start=r,c goal=r,c   cells (row 0 on top); default: the map's S and G marks
+  cell=0.25    m per planning cell (ROS maps)
+  grid.KEY=VALUE  any field of `GridConfig` (discount, wall_penalty, long_bonus, step_cost, slip, tol, ...)
+The last line is one JSON object: path ([row, col] cells from start to goal), primitives, cost,
+iterations, solve_ms (the compiled solve, after compilation), reached.
 """
 
 import dataclasses
@@ -41,7 +51,9 @@ KEYS = {"planner": "rrtc", "env": "panda", "n": "64", "seed": "0", "problems": N
 
 def parse_args(argv: list[str]) -> tuple[dict, PlannerConfig]:
     if not argv or argv[0] != "panda":
-        raise config.ConfigError("the first argument names the robot: python -m mjxrl.plan panda [key=value ...]")
+        raise config.ConfigError(
+            "the first argument names the planner family: python -m mjxrl.plan panda|grid [key=value ...]"
+        )
     args, planner = dict(KEYS), {}
     fields = [f.name for f in dataclasses.fields(PlannerConfig)]
     for item in argv[1:]:
@@ -161,11 +173,114 @@ def summary(result, seconds: float, n: int) -> dict:
     }
 
 
+def _cell(text: str, key: str) -> tuple[int, int]:
+    parts = text.split(",")
+    try:
+        r, c = (int(p) for p in parts)
+    except ValueError:
+        raise config.ConfigError(f"{key} must be two integers 'row,col', got {text!r}") from None
+    return r, c
+
+
+def parse_grid_args(argv: list[str]) -> tuple[dict, object]:
+    """(args, GridConfig) of `python -m mjxrl.plan grid ...`."""
+    from mjxrl.planning import grid_vi
+
+    args, values = {"map": None, "start": None, "goal": None, "cell": 0.25}, {}
+    fields = {f.name: f for f in dataclasses.fields(grid_vi.GridConfig)}
+    for item in argv:
+        key, eq, value = item.partition("=")
+        if key.startswith("grid.") and eq:
+            name = key.removeprefix("grid.")
+            if name not in fields:
+                raise config.ConfigError(f"unknown grid setting '{name}'; allowed: {', '.join(fields)}")
+            cast = type(getattr(grid_vi.GridConfig(), name))
+            try:
+                values[name] = cast(value)
+            except ValueError:
+                raise config.ConfigError(f"{key} must be a number, got {value!r}") from None
+            continue
+        if not eq or key not in args:
+            allowed = ", ".join([k + "=..." for k in args] + ["grid.KEY=..."])
+            raise config.ConfigError(f"unknown argument '{item}'; allowed: {allowed}")
+        if key in ("start", "goal"):
+            args[key] = _cell(value, key)
+        elif key == "cell":
+            try:
+                args[key] = float(value)
+            except ValueError:
+                raise config.ConfigError(f"cell must be a number of metres, got {value!r}") from None
+            if args[key] <= 0:
+                raise config.ConfigError(f"cell must be > 0, got {value!r}")
+        else:
+            args[key] = value
+    if args["map"] is None:
+        raise config.ConfigError("map=FILE is required (an ASCII .txt map or a ROS map_server .yaml)")
+    try:
+        cfg = grid_vi.GridConfig(**values)
+    except ValueError as e:
+        raise config.ConfigError(str(e)) from None
+    return args, cfg
+
+
+def grid_main(argv: list[str]) -> int:
+    from mjxrl.planning import grid_vi, maps
+
+    try:
+        args, cfg = parse_grid_args(argv)
+        m = maps.load(args["map"], args["cell"])
+        h, w = m.occupied.shape
+        for key, mark in (("start", "S"), ("goal", "G")):
+            if args[key] is None:
+                if mark not in m.marks:
+                    raise config.ConfigError(f"{key}=r,c is required: the map marks no {mark}")
+                args[key] = m.marks[mark]
+            r, c = args[key]
+            if not (0 <= r < h and 0 <= c < w):
+                raise config.ConfigError(
+                    f"{key} {r},{c} lies outside the {h} x {w} map (rows 0..{h - 1}, cols 0..{w - 1})"
+                )
+            if m.occupied[r, c]:
+                raise config.ConfigError(f"{key} {r},{c} is an occupied cell")
+    except (config.ConfigError, maps.MapError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    occupied, goal = jnp.asarray(m.occupied), jnp.asarray(args["goal"], jnp.int32)
+    tick = time.perf_counter()
+    compiled = grid_vi.solve.lower(occupied, goal, cfg).compile()
+    compile_ms = (time.perf_counter() - tick) * 1e3
+    tick = time.perf_counter()
+    sol = jax.block_until_ready(compiled(occupied, goal))
+    solve_ms = (time.perf_counter() - tick) * 1e3
+    path, moves, reached = grid_vi.extract_path(np.asarray(sol.policy), args["start"], args["goal"], cfg)
+    cost = grid_vi.path_cost(m.occupied, path, moves, cfg)
+    print(
+        f"grid {h} x {w}: {'reached' if reached else 'no path to'} the goal in {len(moves)} primitives, "
+        f"cost {cost:.3f}; "
+        f"{int(sol.iterations)} iterations in {solve_ms:.2f} ms (compile {compile_ms:.0f} ms)"
+    )
+    record = {
+        "path": path,
+        "primitives": moves,
+        "cost": cost,
+        "iterations": int(sol.iterations),
+        "solve_ms": solve_ms,
+        "compile_ms": compile_ms,
+        "reached": reached,
+        "map": {"rows": h, "cols": w, "cell": m.cell},
+        "config": dataclasses.asdict(cfg),
+    }
+    print(json.dumps(record))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if any(a in ("-h", "--help") for a in argv):
         print(__doc__.strip())
         return 0
+    if argv and argv[0] == "grid":
+        return grid_main(argv[1:])
     try:
         args, cfg = parse_args(argv)
         if args["problems"]:

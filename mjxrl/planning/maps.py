@@ -1,0 +1,150 @@
+"""Occupancy maps for the grid planner: ASCII files and ROS map_server maps, resampled to planning cells.
+
+ASCII (`.txt`, `.map`): one text line a row, `#` occupied, `.` free (also `S`/`G`, free cells that
+mark a start and a goal, returned in `Map.marks`); every row the same length; its cells are the
+planning cells (`cell` m, default 0.25).
+
+ROS map_server (`.yaml`): `image` (PGM, P5 or P2, read here; PNG needs Pillow), `resolution` (m a
+pixel), `origin` [x, y, yaw], `negate`, `occupied_thresh`, `free_thresh` (and `mode: trinary`, the
+default; `scale` and `raw` are refused). A pixel's occupancy is p = (255 - v) / 255 (v / 255 with
+`negate: 1`): occupied above occupied_thresh, free below free_thresh, unknown between. Resampled to
+`cell` m: a planning cell is occupied when any pixel in it is occupied or (with `unknown_occupied`,
+the default) unknown; cells are taken from the image's top-left corner, and a partial last row or
+column of cells is kept.
+"""
+
+import math
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import yaml
+
+
+class MapError(ValueError):
+    """A map that cannot be read; the message is one line."""
+
+
+class Map(NamedTuple):
+    occupied: np.ndarray  # [H, W] bool, planning cells; row 0 is the map's top
+    cell: float  # m per planning cell
+    origin: tuple[float, float]  # (x, y) of the bottom-left corner of cell (H - 1, 0), m
+    marks: dict  # "S" / "G" -> (row, col) where an ASCII map marks them
+
+
+def load(path: str | Path, cell: float = 0.25, unknown_occupied: bool = True) -> Map:
+    path = Path(path)
+    if not path.is_file():
+        raise MapError(f"map file {path} does not exist")
+    if path.suffix in (".yaml", ".yml"):
+        return load_ros(path, cell, unknown_occupied)
+    if path.suffix in (".txt", ".map", ""):
+        return load_ascii(path, cell)
+    raise MapError(f"map {path}: unknown format '{path.suffix}'; use an ASCII .txt/.map or a ROS .yaml")
+
+
+def load_ascii(path: Path, cell: float = 0.25) -> Map:
+    lines = [line.rstrip("\n").rstrip("\r") for line in Path(path).read_text().splitlines()]
+    lines = [line for line in lines if line.strip()]
+    if not lines:
+        raise MapError(f"map {path} is empty")
+    width = len(lines[0])
+    marks = {}
+    for r, line in enumerate(lines):
+        if len(line) != width:
+            raise MapError(f"map {path}: row {r} has {len(line)} cells, row 0 has {width}; rows must be equally long")
+        bad = set(line) - set("#.SG")
+        if bad:
+            raise MapError(f"map {path}: row {r} holds {sorted(bad)}; allowed: '#' occupied, '.' free, 'S', 'G'")
+        for mark in "SG":
+            if mark in line:
+                marks[mark] = (r, line.index(mark))
+    occupied = np.array([[ch == "#" for ch in line] for line in lines], bool)
+    return Map(occupied, cell, (0.0, 0.0), marks)
+
+
+def read_pgm(path: Path) -> np.ndarray:
+    data = Path(path).read_bytes()
+    tokens, pos = [], 0
+    while len(tokens) < 4:  # magic, width, height, maxval; comments start with '#'
+        while pos < len(data) and data[pos : pos + 1].isspace():
+            pos += 1
+        if data[pos : pos + 1] == b"#":
+            pos = data.index(b"\n", pos) + 1
+            continue
+        end = pos
+        while end < len(data) and not data[end : end + 1].isspace():
+            end += 1
+        tokens.append(data[pos:end].decode("ascii", "replace"))
+        pos = end
+    magic, (w, h, maxval) = tokens[0], (int(t) for t in tokens[1:4])
+    if magic == "P5":
+        pos += 1  # a single whitespace after maxval
+        dtype = np.uint8 if maxval < 256 else np.dtype(">u2")
+        pixels = np.frombuffer(data, dtype, count=w * h, offset=pos)
+    elif magic == "P2":
+        pixels = np.array(data[pos:].split()[: w * h], int)
+    else:
+        raise MapError(f"{path}: not a PGM image (magic {magic!r}; P5 or P2 allowed)")
+    if pixels.size != w * h:
+        raise MapError(f"{path}: holds {pixels.size} pixels, its header says {w} x {h}")
+    return (pixels.reshape(h, w).astype(float) * (255.0 / maxval)).round()
+
+
+def load_ros(path: Path, cell: float = 0.25, unknown_occupied: bool = True) -> Map:
+    try:
+        meta = yaml.safe_load(Path(path).read_text())
+    except yaml.YAMLError as e:
+        raise MapError(f"map {path}: not YAML ({str(e).splitlines()[0]})") from None
+    if not isinstance(meta, dict):
+        raise MapError(f"map {path}: a ROS map YAML is a mapping with image, resolution, origin, ...")
+    for key in ("image", "resolution", "origin", "occupied_thresh", "free_thresh"):
+        if key not in meta:
+            raise MapError(f"map {path}: key '{key}' is missing (needs image, resolution, origin, thresholds)")
+    mode = meta.get("mode", "trinary")
+    if mode != "trinary":
+        raise MapError(f"map {path}: mode '{mode}' is not supported; allowed: trinary")
+    resolution = float(meta["resolution"])
+    if resolution <= 0 or cell < resolution:
+        raise MapError(f"map {path}: resolution {resolution} m must be > 0 and at most the planning cell {cell} m")
+    image = Path(path).parent / str(meta["image"])
+    if not image.is_file():
+        raise MapError(f"map {path}: image {image} does not exist")
+    if image.suffix.lower() == ".pgm":
+        pixels = read_pgm(image)
+    elif image.suffix.lower() == ".png":
+        try:
+            from PIL import Image
+        except ImportError:
+            raise MapError("PNG maps need Pillow: pip install pillow (or convert the image to PGM)") from None
+        pixels = np.asarray(Image.open(image).convert("L"), float)
+    else:
+        raise MapError(f"map {path}: image {image.name} is neither PGM nor PNG")
+    p = pixels / 255.0 if int(meta.get("negate", 0)) else (255.0 - pixels) / 255.0
+    occupied = p > float(meta["occupied_thresh"])
+    unknown = ~occupied & ~(p < float(meta["free_thresh"]))
+    blocked = occupied | (unknown & unknown_occupied)
+    k = cell / resolution
+    if abs(k - round(k)) > 1e-6:
+        raise MapError(f"map {path}: the planning cell {cell} m is not a whole number of {resolution} m pixels")
+    k = int(round(k))
+    h, w = blocked.shape
+    rows, cols = math.ceil(h / k), math.ceil(w / k)
+    padded = np.zeros((rows * k, cols * k), bool)
+    padded[:h, :w] = blocked
+    cells = padded.reshape(rows, k, cols, k).any(axis=(1, 3))
+    # the image's bottom-left pixel sits at `origin`; cell (rows - 1, 0) starts there as well when
+    # the height is a multiple of k, otherwise the top-aligned cells reach below it
+    ox, oy = float(meta["origin"][0]), float(meta["origin"][1])
+    return Map(cells, cell, (ox, oy - (rows * k - h) * resolution), {})
+
+
+def cell_center(m: Map, rc: tuple[int, int]) -> tuple[float, float]:
+    """World (x, y) of a cell's centre, m."""
+    h = m.occupied.shape[0]
+    return (m.origin[0] + (rc[1] + 0.5) * m.cell, m.origin[1] + (h - 1 - rc[0] + 0.5) * m.cell)
+
+
+def world_to_cell(m: Map, xy: tuple[float, float]) -> tuple[int, int]:
+    h = m.occupied.shape[0]
+    return (h - 1 - int(math.floor((xy[1] - m.origin[1]) / m.cell)), int(math.floor((xy[0] - m.origin[0]) / m.cell)))
