@@ -177,11 +177,15 @@ class OmniPrimitive(Env):
     ) -> State:
         """An episode of primitive `primitive` (index into PRIMITIVES), its start offset from `key_start`.
 
-        `start` and `goal` (x, y, yaw; optional) place it in a larger frame, as navigation does: the goal
-        defaults to the start plus the primitive's displacement in the start's frame.
+        `start` and `goal` (x, y, yaw; optional) place it in a larger frame, as navigation does: the
+        base starts at rest exactly at `start` (no start offset), and the goal defaults to the start
+        plus the primitive's displacement in the start's frame.
         """
-        noise = jax.random.uniform(key_start, (3,), minval=-1.0, maxval=1.0) * self.config.start_noise
-        nominal = jnp.zeros(3) if start is None else jnp.asarray(start, jnp.float32)
+        if start is None:
+            noise = jax.random.uniform(key_start, (3,), minval=-1.0, maxval=1.0) * self.config.start_noise
+            nominal = jnp.zeros(3)
+        else:
+            noise, nominal = jnp.zeros(3), jnp.asarray(start, jnp.float32)
         if goal is None:
             dx, dy = self._goals[primitive, 0], self._goals[primitive, 1]
             c, s = jnp.cos(nominal[2]), jnp.sin(nominal[2])
@@ -201,10 +205,17 @@ class OmniPrimitive(Env):
         return State(data, obs, zero, zero, self._metrics(data, info, zero), info)
 
     def step(self, state: State, action: jax.Array) -> State:
+        return self._step(state, action, 0)[0]
+
+    def step_recording(self, state: State, action: jax.Array, every: int) -> tuple[State, jax.Array]:
+        """`step`, and the pose (x, y, yaw) after every `every` physics steps: [substeps // every, 3]."""
+        return self._step(state, action, every)
+
+    def _step(self, state: State, action: jax.Array, every: int) -> tuple[State, jax.Array]:
         cfg = self.config
         info = state.info
         command = jnp.clip(action, -1.0, 1.0) * omni.MAX_WHEEL_SPEED
-        data = self._physics(state.pipeline_state, command)
+        data, poses = self._physics(state.pipeline_state, command, every)
         error = self._error(data.qpos, info["goal"])
         sq = jnp.sum(error**2)
         reward = jnp.exp(-sq / (2 * cfg.reward_c**2))
@@ -225,19 +236,21 @@ class OmniPrimitive(Env):
         last = (steps >= cfg.max_steps) & ~broken
         success = self._success(data, new_info) & last
         m = {**state.metrics, **self._metrics(data, new_info, success.astype(jnp.float32))}
-        return state.replace(
+        new = state.replace(
             pipeline_state=data, obs=obs, reward=reward, done=done.astype(jnp.float32), metrics=m, info=new_info
         )
+        return new, poses
 
-    def _physics(self, data: mjx.Data, command: jax.Array) -> mjx.Data:
+    def _physics(self, data: mjx.Data, command: jax.Array, every: int = 0) -> tuple[mjx.Data, jax.Array]:
         ctrl = jnp.concatenate([command, jnp.zeros(self.mj_model.nu - 3)])
         data = data.replace(ctrl=ctrl)
 
         def substep(d, _):
-            return mjx.step(self.sys, d), None
+            d = mjx.step(self.sys, d)
+            return d, (d.qpos[:3] if every else None)
 
-        data, _ = jax.lax.scan(substep, data, None, length=self._substeps)
-        return data
+        data, poses = jax.lax.scan(substep, data, None, length=self._substeps)
+        return data, (poses[every - 1 :: every] if every else jnp.zeros((0, 3)))
 
     @staticmethod
     def _error(qpos: jax.Array, goal: jax.Array) -> jax.Array:

@@ -1,0 +1,400 @@
+"""Hierarchical navigation of the omni base: `python -m mjxrl.navigate map=FILE [key=value ...]`.
+
+    python -m mjxrl.navigate map=envs/omni/maps/lab.txt start=0,17 goal=8,0 obstacles=2 plot=true video=true
+
+The navigation paper's two layers, run in MJX: value iteration on the grid map (`grid_vi`) picks
+the primitive for the robot's cell; the learned primitive policy (`mjxrl.primitives`, trained by
+`benchmarks/omni_primitives.py`) drives the base there in the physics, aiming at the destination
+cell's centre; after each primitive the robot's cell is re-estimated from its pose. Obstacles the
+map does not show appear on the way (`obstacles` of them per run, put on the run's first planned
+path); before each primitive, those within `sensing` m of the robot are revealed, and a revealed
+obstacle triggers replanning (value iteration warm-started from the previous values). Runs are batched: `n` runs,
+each with its own start, goal and hidden obstacles, go in lockstep through one compiled planner
+call and one compiled primitive call per step. A run ends at the goal cell (success), in collision
+(a pose inside an occupied cell), stuck (no valid primitive) or after `max_primitives`.
+
+Keys: map=FILE (required; ASCII or ROS, see `mjxrl.planning.maps`), variant=no_payload (a name in
+the primitive library, or a policy bundle directory), n=1, start=r,c goal=r,c (default: the map's S
+and G, else random free cells per run), obstacles=2, sensing=1.25 (m; a long primitive reaches
+1 m), max_primitives=40, seed=0,
+out=DIR (default outputs/navigate), plot=false (a top-down PNG of run 0), video=false (a GIF of
+run 0 rendered with MuJoCo; needs an OpenGL backend, MUJOCO_GL=egl), grid.KEY=VALUE (`GridConfig`).
+
+Writes `DIR/navigation.json`: success_rate, mean time_to_goal_s (primitives x the primitive's
+duration), final_error_m (distance to the goal cell's centre), replans, replan_latency_ms (the
+batched warm-started planner call), and per run the cells, primitives and outcome.
+"""
+
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import envs  # noqa: F401  (quiet mujoco.mjx import, XLA flags)
+from envs.omni.primitive import PRIMITIVES
+from mjxrl import config, plan, policies, primitives
+from mjxrl.planning import grid_vi, maps
+
+KEYS = {
+    "map": None,
+    "variant": "no_payload",
+    "n": 1,
+    "start": None,
+    "goal": None,
+    "obstacles": 2,
+    "sensing": 1.25,
+    "max_primitives": 40,
+    "seed": 0,
+    "out": "outputs/navigate",
+    "plot": False,
+    "video": False,
+}
+# grid_vi's move order -> PRIMITIVES' index (the policy's one-hot)
+MOVE_TO_PRIMITIVE = np.array([list(PRIMITIVES).index(name) for name in grid_vi.NAMES])
+
+
+def parse_args(argv: list[str]) -> tuple[dict, grid_vi.GridConfig]:
+    args, grid = dict(KEYS), []
+    for item in argv:
+        key, eq, value = item.partition("=")
+        if key.startswith("grid.") and eq:
+            grid.append(item)
+            continue
+        if not eq or key not in KEYS:
+            allowed = ", ".join([k + "=..." for k in KEYS] + ["grid.KEY=..."])
+            raise config.ConfigError(f"unknown argument '{item}'; allowed: {allowed}")
+        if key in ("start", "goal"):
+            args[key] = plan._cell(value, key)
+        elif key in ("n", "obstacles", "max_primitives", "seed"):
+            try:
+                args[key] = int(value)
+            except ValueError:
+                raise config.ConfigError(f"{key} must be an integer, got {value!r}") from None
+        elif key == "sensing":
+            try:
+                args[key] = float(value)
+            except ValueError:
+                raise config.ConfigError(f"sensing must be a number of metres, got {value!r}") from None
+        elif key in ("plot", "video"):
+            if value not in ("true", "false"):
+                raise config.ConfigError(f"{key} must be true or false, got {value!r}")
+            args[key] = value == "true"
+        else:
+            args[key] = value
+    if args["map"] is None:
+        raise config.ConfigError("map=FILE is required (an ASCII .txt map or a ROS map_server .yaml)")
+    if args["n"] < 1 or args["obstacles"] < 0 or args["max_primitives"] < 1 or args["sensing"] < 0:
+        raise config.ConfigError("n and max_primitives must be >= 1, obstacles and sensing >= 0")
+    _, cfg = plan.parse_grid_args(["map=-", *grid])
+    return args, cfg
+
+
+def _endpoints(m: maps.Map, args: dict, rng: np.random.Generator, n: int):
+    free = np.argwhere(~m.occupied)
+    h, w = m.occupied.shape
+    out = []
+    for key, mark in (("start", "S"), ("goal", "G")):
+        fixed = args[key] if args[key] is not None else m.marks.get(mark)
+        if fixed is not None:
+            r, c = fixed
+            if not (0 <= r < h and 0 <= c < w) or m.occupied[r, c]:
+                raise config.ConfigError(f"{key} {r},{c} is outside the {h} x {w} map or occupied")
+            out.append(np.tile(np.array(fixed), (n, 1)))
+        else:
+            out.append(free[rng.integers(len(free), size=n)])
+    return out
+
+
+def place_obstacles(occupied, policy, start, goal, count, rng, cfg) -> np.ndarray:
+    """`count` hidden one-cell obstacles on the first planned path (not the first two or last cells)."""
+    hidden = np.zeros_like(occupied)
+    path, _, _ = grid_vi.extract_path(policy, tuple(start), tuple(goal), cfg)
+    cells = []
+    for (r0, c0), (r1, c1) in zip(path[:-1], path[1:], strict=True):  # every cell the path crosses
+        n = abs(r1 - r0) + abs(c1 - c0)
+        cells += [(r0 + (r1 - r0) // n * k, c0 + (c1 - c0) // n * k) for k in range(1, n + 1)]
+    cells = [c for c in cells[2:-1] if c != tuple(goal)]
+    for i in rng.permutation(len(cells))[:count]:
+        hidden[cells[i]] = True
+    return hidden
+
+
+def make_executor(env, act):
+    """Jitted: (primitive [B], pose [B, 3], goal [B, 3]) -> (final pose [B, 3], poses per control step [B, T, 3])."""
+
+    def one(primitive, pose, goal):
+        state = env.reset_to(primitive, jax.random.PRNGKey(0), start=pose, goal=goal)
+        return state
+
+    def run(primitive, pose, goal):
+        state = jax.vmap(one)(primitive, pose, goal)
+
+        def body(state, _):
+            state = jax.vmap(env.step)(state, act(state.obs))
+            return state, state.pipeline_state.qpos[:, :3]
+
+        state, poses = jax.lax.scan(body, state, None, length=env.episode_length)
+        return state.pipeline_state.qpos[:, :3], jnp.swapaxes(poses, 0, 1)
+
+    return jax.jit(run)
+
+
+def navigate(m: maps.Map, act, env, starts, goals, hidden, cfg, sensing, max_primitives) -> dict:
+    """Run len(starts) navigations in lockstep; per run its record, and the batch's timings."""
+    n = starts.shape[0]
+    h, w = m.occupied.shape
+    known = np.repeat(m.occupied[None], n, 0)
+    truth = known | hidden
+    execute = make_executor(env, act)
+    solve = jax.jit(lambda o, g, v: jax.vmap(lambda o, g, v: grid_vi.solve.__wrapped__(o, g, cfg, v))(o, g, v))
+    goals_j = jnp.asarray(goals, jnp.int32)
+    values = jnp.zeros((n, h, w), jnp.float32)
+    tick = time.perf_counter()
+    sol = jax.block_until_ready(solve(jnp.asarray(known), goals_j, values))
+    first_solve_s = time.perf_counter() - tick
+    centers = lambda cells: np.array([maps.cell_center(m, tuple(c)) for c in cells])  # noqa: E731
+    pose = np.concatenate([centers(starts), np.zeros((n, 1))], 1)
+    cell = starts.copy()
+    status = np.array(["running"] * n, dtype=object)
+    record = [{"cells": [cell[i].tolist()], "primitives": [], "poses": [pose[i].tolist()]} for i in range(n)]
+    replans, replan_ms = np.zeros(n, int), []
+    rr, cc = np.nonzero(np.ones((h, w), bool))
+    world = centers(np.stack([rr, cc], 1)).reshape(h, w, 2)
+    for _ in range(max_primitives):
+        live = status == "running"
+        if not live.any():
+            break
+        # sensing, before each primitive: hidden obstacles within range become known and trigger a replan
+        changed = np.zeros(n, bool)
+        for i in np.nonzero(live)[0]:
+            new = hidden[i] & (np.linalg.norm(world - pose[i, :2], axis=-1) <= sensing) & ~known[i]
+            if new.any():
+                known[i] |= new
+                changed[i] = True
+        if changed.any():
+            replans += changed
+            tick = time.perf_counter()
+            sol = jax.block_until_ready(solve(jnp.asarray(known), goals_j, sol.values))
+            replan_ms.append((time.perf_counter() - tick) * 1e3)
+        policy = np.asarray(sol.policy)
+        moves = policy[np.arange(n), cell[:, 0], cell[:, 1]]
+        stuck = live & (moves < 0)
+        status[stuck] = "stuck"
+        live &= ~stuck
+        moves = np.maximum(moves, 0)
+        step = np.array([(grid_vi.MOVES[a][1], grid_vi.MOVES[a][2]) for a in moves])
+        length = np.array([cfg.long_cells if grid_vi.MOVES[a][3] else 1 for a in moves])
+        dest = cell + step * length[:, None]
+        dest = np.clip(dest, 0, [h - 1, w - 1])
+        target = np.concatenate([centers(dest), np.zeros((n, 1))], 1)
+        final, poses = execute(
+            jnp.asarray(MOVE_TO_PRIMITIVE[moves]), jnp.asarray(pose, jnp.float32), jnp.asarray(target, jnp.float32)
+        )
+        final, poses = np.asarray(final), np.asarray(poses)
+        for i in np.nonzero(live)[0]:
+            trail = [maps.world_to_cell(m, (p[0], p[1])) for p in poses[i]]
+            inside = [(0 <= r < h and 0 <= c < w) for r, c in trail]
+            record[i]["primitives"].append(grid_vi.NAMES[moves[i]])
+            record[i]["poses"] += poses[i].tolist()
+            if not all(inside) or any(truth[i][r, c] for r, c in trail):
+                status[i] = "collision"
+                continue
+            pose[i] = final[i]
+            cell[i] = trail[-1]
+            record[i]["cells"].append(cell[i].tolist())
+            if tuple(cell[i]) == tuple(goals[i]):
+                status[i] = "success"
+    status[status == "running"] = "timeout"
+    goal_xy = centers(goals)
+    for i in range(n):
+        record[i].update(
+            outcome=str(status[i]),
+            replans=int(replans[i]),
+            final_error_m=float(np.linalg.norm(pose[i, :2] - goal_xy[i])),
+            time_to_goal_s=len(record[i]["primitives"]) * env.episode_length * env.dt
+            if status[i] == "success"
+            else None,
+            start=starts[i].tolist(),
+            goal=goals[i].tolist(),
+            hidden=np.argwhere(hidden[i]).tolist(),
+        )
+    ok = status == "success"
+    return {
+        "runs": n,
+        "success_rate": float(ok.mean()),
+        "outcomes": {k: int((status == k).sum()) for k in ("success", "collision", "stuck", "timeout")},
+        "time_to_goal_s": float(np.mean([record[i]["time_to_goal_s"] for i in np.nonzero(ok)[0]]))
+        if ok.any()
+        else None,
+        "final_error_m": float(np.mean([record[i]["final_error_m"] for i in np.nonzero(ok)[0]])) if ok.any() else None,
+        "replans_per_run": float(replans.mean()),
+        "replan_latency_ms": float(np.mean(replan_ms)) if replan_ms else None,
+        "first_solve_ms_with_compile": first_solve_s * 1e3,
+        "per_run": record,
+    }
+
+
+def plot(m: maps.Map, run: dict, path: Path) -> None:
+    """A top-down view of one run: walls, the hidden obstacles, the path taken, start and goal."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    h, w = m.occupied.shape
+    fig, ax = plt.subplots(figsize=(max(4, w * 0.4), max(3, h * 0.4)))
+    extent = (m.origin[0], m.origin[0] + w * m.cell, m.origin[1], m.origin[1] + h * m.cell)
+    ax.imshow(m.occupied, cmap="Greys", vmin=0, vmax=1.4, extent=extent, origin="upper")
+    for r, c in run["hidden"]:
+        x, y = maps.cell_center(m, (r, c))
+        ax.add_patch(plt.Rectangle((x - m.cell / 2, y - m.cell / 2), m.cell, m.cell, color="tab:red", alpha=0.7))
+    poses = np.array(run["poses"])
+    ax.plot(poses[:, 0], poses[:, 1], "-", color="tab:blue", lw=1.5, label="base")
+    ends = np.array([maps.cell_center(m, tuple(c)) for c in run["cells"]])
+    ax.plot(ends[:, 0], ends[:, 1], "x", color="goldenrod", ms=8, mew=2, label="after each primitive")
+    sx, sy = maps.cell_center(m, tuple(run["start"]))
+    gx, gy = maps.cell_center(m, tuple(run["goal"]))
+    ax.plot(sx, sy, "o", color="tab:green", ms=10, label="start")
+    ax.plot(gx, gy, "*", color="tab:red", ms=14, label="goal")
+    ax.set_xticks(np.arange(extent[0], extent[1] + 1e-9, m.cell), minor=True)
+    ax.set_yticks(np.arange(extent[2], extent[3] + 1e-9, m.cell), minor=True)
+    ax.grid(which="minor", color="0.85", lw=0.5)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_aspect("equal")
+    ax.set_title(
+        f"{run['outcome']}: {len(run['primitives'])} primitives, {run['replans']} replans, "
+        f"final error {run['final_error_m'] * 100:.1f} cm",
+        fontsize=9,
+    )
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def video(m: maps.Map, env, run: dict, path: Path, fps: int = 10) -> None:
+    """A GIF of one run rendered with MuJoCo: the base, the map's walls (grey), the obstacles the map does
+    not show (red, drawn from the start though the robot only learns of them on the way), the goal (green)."""
+    import mujoco
+    from PIL import Image, ImageDraw
+
+    from envs.omni import MODEL_PATH
+
+    spec = mujoco.MjSpec.from_file(str(MODEL_PATH))
+    h, w = m.occupied.shape
+    hidden = {tuple(c) for c in run["hidden"]}
+    for r in range(h):
+        for c in range(w):
+            if m.occupied[r, c] or (r, c) in hidden:
+                x, y = maps.cell_center(m, (r, c))
+                rgba = [0.85, 0.15, 0.1, 1] if (r, c) in hidden else [0.45, 0.45, 0.5, 1]
+                spec.worldbody.add_geom(
+                    type=mujoco.mjtGeom.mjGEOM_BOX,
+                    size=[m.cell / 2, m.cell / 2, 0.15],
+                    pos=[x, y, 0.15],
+                    rgba=rgba,
+                    contype=0,
+                    conaffinity=0,
+                )
+    gx, gy = maps.cell_center(m, tuple(run["goal"]))
+    spec.worldbody.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[0.1, 0.002, 0],
+        pos=[gx, gy, 0.002],
+        rgba=[0.1, 0.7, 0.2, 1],
+        contype=0,
+        conaffinity=0,
+    )
+    model = spec.compile()
+    if env.config.payload_mass <= 0:
+        model.geom_rgba[model.geom("payload").id, 3] = 0.0
+    data = mujoco.MjData(model)
+    renderer = mujoco.Renderer(model, 360, 480)
+    cam = mujoco.MjvCamera()
+    cam.lookat[:] = [m.origin[0] + w * m.cell / 2, m.origin[1] + h * m.cell / 2, 0]
+    cam.distance = 1.2 * max(w, h) * m.cell
+    cam.elevation, cam.azimuth = -60, 90
+    poses = np.array(run["poses"])
+    frames = []
+    for k, p in enumerate(poses):
+        data.qpos[:3] = p
+        mujoco.mj_forward(model, data)
+        renderer.update_scene(data, cam)
+        image = Image.fromarray(renderer.render())
+        draw = ImageDraw.Draw(image)
+        seconds = k * env.dt
+        draw.text(
+            (8, 8),
+            f"t = {seconds:5.1f} s   {run['outcome']} ({len(run['primitives'])} primitives, {run['replans']} replans)",
+            fill=(0, 0, 0),
+        )
+        frames.append(image)
+    renderer.close()
+    frames[0].save(path, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if any(a in ("-h", "--help") for a in argv):
+        print(__doc__.strip())
+        return 0
+    try:
+        args, cfg = parse_args(argv)
+        m = maps.load(args["map"])
+        if Path(args["variant"]).is_dir():
+            bundle = policies.load(Path(args["variant"]))
+            env, act, source = bundle.env, bundle.act, args["variant"]
+        else:
+            lib = primitives.load(args["variant"])
+            env, act, source = lib.env, lib.act, f"library variant {args['variant']}"
+        rng = np.random.default_rng(args["seed"])
+        starts, goals = _endpoints(m, args, rng, args["n"])
+    except (config.ConfigError, maps.MapError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    n = args["n"]
+    first = grid_vi.solve_batch(jnp.asarray(np.repeat(m.occupied[None], n, 0)), jnp.asarray(goals, jnp.int32), cfg)
+    hidden = np.stack(
+        [
+            place_obstacles(m.occupied, np.asarray(first.policy[i]), starts[i], goals[i], args["obstacles"], rng, cfg)
+            for i in range(n)
+        ]
+    )
+    tick = time.perf_counter()
+    result = navigate(m, act, env, starts, goals, hidden, cfg, args["sensing"], args["max_primitives"])
+    result.update(
+        seconds=round(time.perf_counter() - tick, 2),
+        map=str(args["map"]),
+        policy=source,
+        sensing_m=args["sensing"],
+        obstacles_per_run=args["obstacles"],
+        grid=dataclasses.asdict(cfg),
+    )
+    out = Path(args["out"])
+    out.mkdir(parents=True, exist_ok=True)
+    if args["plot"]:
+        plot(m, result["per_run"][0], out / "navigation.png")
+        result["plot"] = str(out / "navigation.png")
+    if args["video"]:
+        video(m, env, result["per_run"][0], out / "navigation.gif")
+        result["video"] = str(out / "navigation.gif")
+    (out / "navigation.json").write_text(json.dumps(result) + "\n")
+    tg = result["time_to_goal_s"]
+    print(
+        f"navigation: success {result['success_rate']:.3f} over {n} runs {result['outcomes']}, "
+        f"time to goal {tg if tg is None else round(tg, 1)} s, replans {result['replans_per_run']:.2f} a run "
+        f"-> {out / 'navigation.json'}"
+    )
+    summary = {k: v for k, v in result.items() if k != "per_run"}
+    print(json.dumps(summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

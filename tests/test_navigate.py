@@ -1,0 +1,85 @@
+"""Hierarchical navigation: value iteration picks primitives, the physics executes them, obstacles appear.
+
+The primitive controller here is a proportional one written from the drive kinematics (not the
+learned policies, which need the GPU run): the test is of the navigation loop around it.
+"""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from envs.omni.primitive import OmniPrimitive, PrimitiveConfig
+from mjxrl import navigate
+from mjxrl.geometry import omni
+from mjxrl.planning import grid_vi, maps
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def proportional(obs):
+    v = jnp.concatenate([jnp.clip(obs[:, :2] * 0.7, -0.2, 0.2), obs[:, 2:3] * 0.7], 1)
+    return jnp.clip(omni.wheel_speeds(v) / omni.MAX_WHEEL_SPEED, -1.0, 1.0)
+
+
+@pytest.fixture(scope="module")
+def result():
+    m = maps.load(ROOT / "envs" / "omni" / "maps" / "lab.txt")
+    cfg = grid_vi.GridConfig()
+    env = OmniPrimitive(PrimitiveConfig())
+    starts, goals = np.array([[0, 17], [8, 17], [0, 0]]), np.array([[8, 0], [0, 2], [8, 16]])
+    first = grid_vi.solve_batch(jnp.asarray(np.repeat(m.occupied[None], 3, 0)), jnp.asarray(goals), cfg)
+    rng = np.random.default_rng(0)
+    hidden = np.stack(
+        [
+            navigate.place_obstacles(m.occupied, np.asarray(first.policy[i]), starts[i], goals[i], 2, rng, cfg)
+            for i in range(3)
+        ]
+    )
+    return m, env, hidden, navigate.navigate(m, proportional, env, starts, goals, hidden, cfg, 1.25, 40)
+
+
+def test_runs_reach_their_goals_around_obstacles_they_meet(result):
+    m, _, hidden, res = result
+    assert res["success_rate"] == 1.0 and res["replans_per_run"] >= 1.0
+    for i, run in enumerate(res["per_run"]):
+        assert run["cells"][0] == run["start"] and run["cells"][-1] == run["goal"]
+        assert hidden[i].sum() == 2 and run["replans"] >= 1
+        truth = m.occupied | hidden[i]
+        for x, y, _ in run["poses"]:  # the base never entered an occupied cell
+            assert not truth[maps.world_to_cell(m, (x, y))]
+        # each primitive moved the base one or four cells, as its name says
+        for (r0, c0), (r1, c1), name in zip(run["cells"][:-1], run["cells"][1:], run["primitives"], strict=True):
+            assert abs(r1 - r0) + abs(c1 - c0) == (4 if name.endswith("_1m") else 1)
+        assert run["time_to_goal_s"] == len(run["primitives"]) * 10.0
+        assert run["final_error_m"] < 0.05
+
+
+def test_plot_and_video(result, tmp_path):
+    m, env, _, res = result
+    navigate.plot(m, res["per_run"][0], tmp_path / "nav.png")
+    assert (tmp_path / "nav.png").stat().st_size > 10_000
+    if os.environ.get("MUJOCO_GL") != "egl":
+        pytest.skip("rendering needs MUJOCO_GL=egl")
+    navigate.video(m, env, res["per_run"][0], tmp_path / "nav.gif")
+    assert (tmp_path / "nav.gif").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["start=0,0"], "map=FILE is required"),
+        (["map=envs/omni/maps/lab.txt", "n=0"], "must be >= 1"),
+        (["map=envs/omni/maps/lab.txt", "plot=yes"], "true or false"),
+        (["map=envs/omni/maps/lab.txt", "variant=nonesuch"], "no primitive policies"),
+        (["map=envs/omni/maps/lab.txt", "start=2,4", "variant=nonesuch"], "no primitive policies"),
+        (["map=envs/omni/maps/lab.txt", "speed=3"], "unknown argument"),
+    ],
+)
+def test_bad_input_is_one_line_with_status_2(args, message):
+    out = subprocess.run([sys.executable, "-m", "mjxrl.navigate", *args], capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 2 and message in out.stderr and len(out.stderr.strip().splitlines()) == 1
