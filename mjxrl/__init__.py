@@ -16,3 +16,13 @@ import jax  # noqa: E402  (after the flags above)
 # Full float32 matrix products everywhere: TF32 on recent NVIDIA GPUs perturbs MJX's dynamics and
 # has broken MJX training; our networks are small enough that the cost is negligible.
 jax.config.update("jax_default_matmul_precision", "highest")
+
+
+def load_policy(run_dir, seed_index: int = 0):
+    """A trained run's deterministic policy, `policy(obs [B, obs_dim]) -> action [B, act_dim]` on NumPy arrays.
+
+    From the run directory's newest checkpoint (see `mjxrl.export` for ONNX and NumPy-only exports).
+    """
+    from mjxrl.export import load_policy as _load
+
+    return _load(run_dir, seed_index)

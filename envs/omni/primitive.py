@@ -155,6 +155,11 @@ class OmniPrimitive(Env):
         return "mjx"
 
     @property
+    def action_scale(self):
+        """Wheel speed (rad/s) of an action of 1."""
+        return [omni.MAX_WHEEL_SPEED] * 3
+
+    @property
     def episode_length(self) -> int:
         return self.config.max_steps
 

@@ -147,6 +147,11 @@ class PandaReach(Env):
         return "mjx"
 
     @property
+    def action_scale(self):
+        """Joint velocity (rad/s) of an action of 1: the command is clipped action x this."""
+        return self.config.max_speed * panda.VEL_LIMIT
+
+    @property
     def episode_length(self) -> int:
         return self.config.max_steps
 
