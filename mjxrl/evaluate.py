@@ -23,6 +23,10 @@ its figures beside ours). Keys: run=DIR (required), n_configs=500, repeats=10, s
 seed=<eval_seed>, seed_index=0 (which seed of a `seeds=K` run), batch=5000 (episodes per compiled call),
 planners=rrt,prm (any of rrt, rrtc, prm, lazyprm, or none), planner.KEY=VALUE (`PlannerConfig` fields).
 
+video=true renders video_episodes=2 of the evaluation's episodes with the MuJoCo renderer into
+`DIR/videos/*.gif` (needs MUJOCO_GL=egl or osmesa; see `mjxrl/video.py`), and `DIR/report.md` is
+rewritten with the evaluation's table and the videos.
+
 A run on `env=omni_primitive` is evaluated by primitive instead: `runs=100` episodes of each of its
 primitives from seeded start offsets, the mean final distance (cm) and angle (deg) errors and
 successes / runs per primitive, the navigation paper's Table 1 beside (`mjxrl/primitives.py`).
@@ -40,7 +44,7 @@ import yaml
 
 import envs  # noqa: F401  (quiet mujoco.mjx import, XLA flags)
 from agents.evaluation import run_episodes
-from mjxrl import config, plan, primitives
+from mjxrl import config, plan, primitives, report
 from mjxrl.checkpoint import Checkpointer
 from mjxrl.planning import PLANNERS, PlannerConfig, env_problems, solve
 from mjxrl.train import _Program, build
@@ -55,6 +59,8 @@ DEFAULTS = {
     "batch": 5000,
     "planners": ("rrt", "prm"),
     "runs": 100,
+    "video": False,
+    "video_episodes": 2,
 }
 PLAN_BATCH = 256  # planning problems per compiled call (PRM needs about 3 GB for 256)
 
@@ -83,6 +89,11 @@ def parse_args(argv: list[str]) -> dict:
         if key == "run":
             args[key] = Path(value)
             continue
+        if key == "video":
+            if value not in ("true", "false"):
+                raise config.ConfigError(f"video must be true or false, got {value!r}")
+            args[key] = value == "true"
+            continue
         if key == "planners":
             names = [] if value == "none" else value.split(",")
             for name in names:
@@ -96,7 +107,7 @@ def parse_args(argv: list[str]) -> dict:
             raise config.ConfigError(f"{key} must be an integer, got {value!r}") from None
     if args["run"] is None:
         raise config.ConfigError("run=DIR is required (a directory written by python -m mjxrl.train)")
-    for key in ("n_configs", "repeats", "safety_configs", "batch", "runs"):
+    for key in ("n_configs", "repeats", "safety_configs", "batch", "runs", "video_episodes"):
         if args[key] <= 0:
             raise config.ConfigError(f"{key} must be > 0, got {args[key]}")
     args["planner"] = plan.parse_args(["panda", *planner_args])[1]
@@ -147,7 +158,17 @@ def episodes(env, policy, problems: dict, start_keys: jax.Array, batch: int) -> 
 def evaluate_run(args: dict) -> dict:
     cfg, env, learner, state, step = load_run(args["run"], args["seed_index"])
     if hasattr(env, "primitive_names"):
-        return evaluate_primitives(args, cfg, env, learner, state, step)
+        result = evaluate_primitives(args, cfg, env, learner, state, step)
+        if args.get("video"):
+            seed = result["seed"]
+            keys = jax.random.split(jax.random.PRNGKey(seed), args["video_episodes"])
+            names = env.primitive_names
+            starts = [
+                env.reset_to(jnp.int32(primitives.PRIMITIVES_INDEX[names[i % len(names)]]), keys[i])
+                for i in range(args["video_episodes"])
+            ]
+            result["videos"] = _videos(args, env, learner, state, starts)
+        return result
     if not hasattr(env, "sample_problem"):
         raise config.ConfigError(f"env '{cfg.env_name}' has no configurations to evaluate by this protocol")
     seed = cfg.run.eval_seed if args["seed"] is None else args["seed"]
@@ -195,6 +216,14 @@ def evaluate_run(args: dict) -> dict:
         },
         "seconds": round(seconds, 2),
     }
+    if args.get("video"):
+        k = args["video_episodes"]
+        first = jax.tree.map(
+            lambda x: x[:k], jax.vmap(env.sample_problem)(jax.random.split(jax.random.fold_in(key_find, 0), n))
+        )
+        keys = jax.random.split(jax.random.fold_in(key_find, 1), n * r)[: k * r : r]
+        starts = [env.reset_to(jax.tree.map(lambda x, i=i: x[i], first), keys[i]) for i in range(k)]
+        result["videos"] = _videos(args, env, learner, state, starts)
     if args.get("planners"):  # a list of names (parse_args checks them)
         cfg_plan = args.get("planner") or PlannerConfig()
         cfg_plan = PlannerConfig(**{**cfg_plan.__dict__, "distance_threshold": env.config.distance_threshold})
@@ -211,6 +240,19 @@ def evaluate_run(args: dict) -> dict:
             result["per_config"],
         )
     return result
+
+
+def _videos(args, env, learner, state, starts) -> list[str]:
+    """GIFs of the deterministic policy from each of `starts` into DIR/videos/ (MuJoCo renderer)."""
+    from mjxrl import video
+
+    try:
+        return video.episodes(env, lambda obs: learner.policy(state, obs), starts, Path(args["run"]) / "videos")
+    except Exception as e:  # no OpenGL context: the evaluation stands, the videos are named as missing
+        raise config.ConfigError(
+            f"video=true could not render ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); "
+            "set MUJOCO_GL=egl (or osmesa) with the system's OpenGL libraries"
+        ) from None
 
 
 def evaluate_primitives(args: dict, cfg, env, learner, state, step) -> dict:
@@ -398,6 +440,7 @@ def main(argv: list[str] | None = None) -> int:
     run_dir = args["run"]
     (run_dir / "evaluation.json").write_text(json.dumps(result, indent=2) + "\n")
     (run_dir / "evaluation.md").write_text(markdown(result))
+    report.write(run_dir)
     if "primitives" in result:
         figures = f"success {result['success_rate']:.3f} over {len(result['primitives'])} primitives"
     else:

@@ -247,21 +247,12 @@ def _observation_layout(env) -> str:
     return " ".join(parts[0].split()) if parts else ""
 
 
-def export(run_dir: Path, fmt: str, seed_index: int = 0) -> dict:
-    from mjxrl.evaluate import load_run
-
-    if fmt not in ("onnx", "npz"):
-        raise config.ConfigError(f"format must be onnx or npz, got {fmt!r}")
-    cfg, env, learner, state, step = load_run(Path(run_dir), seed_index)
-
-    def fn(obs):
-        return learner.policy(state, obs)
-
+def write(fn, env, fmt: str, out: Path) -> tuple[list[str], float, np.ndarray]:
+    """Export `fn(obs) -> action` of `env` into `out` as `fmt`; (files, max difference from JAX, action scale)."""
     program, consts = trace(fn, env.observation_size)
     scale = np.asarray(getattr(env, "action_scale", np.ones(env.action_size)), np.float32)
     add_command(program, consts, scale)
     consts = prune(program, consts)
-    out = Path(run_dir) / "export"
     out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(0)
     obs = (rng.standard_normal((64, env.observation_size)) * 2.0).astype(np.float32)
@@ -282,6 +273,21 @@ def export(run_dir: Path, fmt: str, seed_index: int = 0) -> dict:
     error = float(np.max(np.abs(exported - reference)))
     if not error <= 1e-4:
         raise ExportError(f"the exported policy differs from the JAX policy by {error:.2e} (> 1e-4)")
+    return files, error, scale
+
+
+def export(run_dir: Path, fmt: str, seed_index: int = 0) -> dict:
+    from mjxrl.evaluate import load_run
+
+    if fmt not in ("onnx", "npz"):
+        raise config.ConfigError(f"format must be onnx or npz, got {fmt!r}")
+    cfg, env, learner, state, step = load_run(Path(run_dir), seed_index)
+
+    def fn(obs):
+        return learner.policy(state, obs)
+
+    out = Path(run_dir) / "export"
+    files, error, scale = write(fn, env, fmt, out)
     meta = {
         "format": fmt,
         "files": files,

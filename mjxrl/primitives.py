@@ -18,6 +18,7 @@ import numpy as np
 from envs.omni.primitive import PAPER_TABLE1, PRIMITIVES
 from mjxrl import config, policies
 
+PRIMITIVES_INDEX = {name: i for i, name in enumerate(PRIMITIVES)}
 LIBRARY = Path(__file__).resolve().parents[1] / "envs" / "omni" / "policies"
 VARIANTS = ("no_payload", "payload")
 
