@@ -49,28 +49,8 @@ def test_onnx_and_numpy_agree_with_jax(overrides, tmp_path):
     assert np.abs(want).max() <= 1.0
 
 
-@pytest.fixture(scope="module")
-def trained_run(tmp_path_factory):
-    run_dir = tmp_path_factory.mktemp("run")
-    cfg = config.load(
-        [
-            "env=omni_primitive",
-            "algo=ppo",
-            "algo.num_envs=8",
-            "algo.unroll_length=10",
-            "algo.num_minibatches=2",
-            "algo.total_steps=160",
-            "algo.num_chunks=2",
-            "eval_episodes=4",
-            f"hydra.run.dir={run_dir}",
-        ]
-    )
-    env, learner = train.build(cfg)
-    train.run(cfg, env, learner)
-    return run_dir
-
-
-def test_export_cli_and_load_policy(trained_run, capsys):
+def test_export_cli_and_load_policy(tiny_omni_run, capsys):
+    trained_run = tiny_omni_run
     assert export.main([f"run={trained_run}", "format=onnx"]) == 0
     assert export.main([f"run={trained_run}", "format=npz"]) == 0
     out = Path(trained_run) / "export"
