@@ -1,0 +1,105 @@
+"""TMP-RL: the ASP task planner against Dijkstra, its bound and time limit, R-learning, the simulator."""
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mjxrl.planning import tmp_rl
+
+DOMAIN = Path(__file__).resolve().parents[1] / "envs" / "omni" / "maps" / "office_tmp.yaml"
+TASK = ("r1", "r3", "r6")
+
+
+@pytest.fixture(scope="module")
+def office():
+    return tmp_rl.Office(DOMAIN)
+
+
+def bounded_shortest(edges, costs, task, horizon):
+    """Least cost of at most `horizon` moves from the start's centre through the pickup's to the delivery's
+    (dynamic programming over (location, picked) and the number of moves; independent of the ASP encoding)."""
+    start, pickup, deliver = ("c", task[0]), ("c", task[1]), ("c", task[2])
+    best = {(start, start == pickup): 0}
+    answer = best.get((deliver, True), math.inf)
+    for _ in range(horizon):
+        nxt = dict(best)
+        for (loc, picked), c in best.items():
+            for e in edges:
+                if e[0] == loc:
+                    key = (e[2], picked or e[2] == pickup)
+                    nxt[key] = min(nxt.get(key, math.inf), c + costs[e])
+        best = nxt
+        answer = min(answer, best.get((deliver, True), math.inf))
+    return answer
+
+
+def check_plan(office, plan, task):
+    start, pickup, deliver = task
+    assert plan[0][0] == ("c", start) and plan[-1][2] == ("c", deliver)
+    for a, b in zip(plan[:-1], plan[1:], strict=True):
+        assert a[2] == b[0]  # contiguous
+    assert all(e in office.edges for e in plan)
+    visits = [e[2] for e in plan]
+    assert ("c", pickup) in visits and visits.index(("c", pickup)) < len(visits) - 1 or pickup == deliver
+
+
+def test_asp_plans_are_optimal_and_respect_the_bound(office):
+    rng = np.random.default_rng(0)
+    cfg = tmp_rl.TMPConfig(solve_seconds=20.0)
+    for trial in range(3):
+        costs = {e: int(rng.integers(1, 60)) for e in office.edges}
+        task = [TASK, ("r5", "r2", "r8"), ("r4", "r7", "r1")][trial]
+        plan, optimal = tmp_rl.plan_asp(office, *task, costs, 1, None, cfg)
+        assert optimal
+        check_plan(office, plan, task)
+        reference = bounded_shortest(office.edges, costs, task, cfg.horizon)
+        assert sum(costs[e] for e in plan) == reference
+        none, proven = tmp_rl.plan_asp(office, *task, costs, 1, reference, cfg)  # nothing cheaper exists
+        assert none is None and proven
+        worse, _ = tmp_rl.plan_asp(office, *task, costs, 1, reference + 1, cfg)
+        assert sum(costs[e] for e in worse) == reference
+
+
+def test_the_solver_is_time_bounded(office):
+    cfg = tmp_rl.TMPConfig(solve_seconds=0.01)
+    costs = {e: 1 for e in office.edges}
+    tick = time.perf_counter()
+    plan, optimal = tmp_rl.plan_asp(office, *TASK, costs, 1, None, cfg)
+    assert time.perf_counter() - tick < 5.0  # grounding plus the bound, never a hang
+    if plan is not None:
+        check_plan(office, plan, TASK)
+
+
+def test_r_learning_update_by_hand(office):
+    learner = tmp_rl.Learner(office, "tmp_rl", tmp_rl.TMPConfig(alpha=0.5, beta=0.25))
+    e1 = office.edges[0]
+    e2 = next(e for e in office.edges if e[0] == e1[2])
+    learner.update(e2, -20.0)  # R(s2, a2) = 0.5 * (-20 - (-20) + 0) = 0; rho = 0.75 * -20 + 0.25 * (-20 + 0 - 0)
+    assert learner.R[(e2[0], e2[1])] == pytest.approx(0.0)
+    assert learner.rho[(e2[0], e2[1])] == pytest.approx(-20.0)
+    learner.update(e1, -10.0)  # next state's max R = 0: R = 0.5 * (-10 + 10 + 0) = 0; rho = -10
+    learner.update(e1, -30.0)  # R = 0.5*0 + 0.5*(-30 - (-10) + 0) = -10; rho = 0.75*-10 + 0.25*(-30 + 0 - 0)
+    assert learner.R[(e1[0], e1[1])] == pytest.approx(-10.0)
+    assert learner.rho[(e1[0], e1[1])] == pytest.approx(-15.0)
+
+
+def test_simulator_means_match_the_expected_times(office):
+    rng = np.random.default_rng(1)
+    plan = tmp_rl.Learner(office, "tmp", tmp_rl.TMPConfig()).greedy(*TASK)
+    samples = np.array([sum(office.execute(plan, rng)) for _ in range(4000)])
+    expected = sum(office.expected_seconds(e) for e in plan)
+    assert abs(samples.mean() - expected) < 4 * samples.std() / math.sqrt(len(samples))
+    assert office.best_expected(*TASK) <= expected
+
+
+def test_tmp_repeats_its_plan_and_learners_improve_on_it(office):
+    cfg = tmp_rl.TMPConfig()
+    tmp = tmp_rl.experiment(office, "tmp", TASK, 6, 0, cfg)
+    assert len(set(tmp["greedy_expected"])) == 1 and not any(tmp["explored"])
+    learned = tmp_rl.experiment(office, "tmp_rl", TASK, 25, 0, cfg)
+    assert learned["greedy_expected"][-1] < tmp["greedy_expected"][0]
+    with pytest.raises(ValueError, match="method must be"):
+        tmp_rl.Learner(office, "rl", cfg)
