@@ -13,6 +13,7 @@ checkpoint_every: 5
 keep_checkpoints: 2
 seeds: 1
 resume: false
+devices: "1"
 
 hydra:
   run:

@@ -13,6 +13,12 @@ if not any(importlib.util.find_spec(p) for p in ("jax_cuda12_plugin", "jax_cuda1
 
 import jax  # noqa: E402  (after the flags above)
 
+# Several hosts: every process calls jax.distributed.initialize() before any computation (module
+# constants below are device arrays), with the coordinator from JAX_COORDINATOR_ADDRESS,
+# JAX_NUM_PROCESSES and JAX_PROCESS_ID (or a cluster's own variables, which jax detects).
+if os.environ.get("MJXRL_DISTRIBUTED") == "1":
+    jax.distributed.initialize()
+
 # Full float32 matrix products everywhere: TF32 on recent NVIDIA GPUs perturbs MJX's dynamics and
 # has broken MJX training; our networks are small enough that the cost is negligible.
 jax.config.update("jax_default_matmul_precision", "highest")

@@ -41,10 +41,13 @@ class RunConfig:
     keep_checkpoints: int = 2
     seeds: int = 1  # independent seeds trained together in one program (vmap): seed, seed + 1, ...
     resume: bool = False  # continue from the newest readable checkpoint in hydra.run.dir
+    devices: str = "1"  # data-parallel over a mesh of devices: "all" or a count (mjxrl/distributed.py)
 
     def __post_init__(self):
         if self.network not in NETWORKS:
             raise ValueError(f"network must be one of {', '.join(NETWORKS)}, got {self.network!r}")
+        if self.devices != "all" and not (self.devices.isdigit() and int(self.devices) >= 1):
+            raise ValueError(f"devices must be 'all' or a positive count, got {self.devices!r}")
         for name in ("eval_episodes", "checkpoint_every", "keep_checkpoints", "seeds"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
@@ -139,6 +142,8 @@ def _coerce(value: Any, annotation: Any, key: str) -> Any:
     if annotation is str:
         if isinstance(value, str):
             return value
+        if isinstance(value, int) and not isinstance(value, bool):  # devices=4 arrives as an integer
+            return str(value)
         raise ConfigError(f"{key} must be a string, got {value!r}")
     return value
 

@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.mark.parametrize(
     "argv, expected",
     [
-        (["env=nope"], "unknown env 'nope'; known: brax, panda"),
+        (["env=nope"], "unknown env 'nope'; known: brax, omni_primitive, panda"),
         (["algo=dqn"], "unknown algo 'dqn'; known: ddpg, ppo, sac, td3"),
         (["env.bogus=1"], "unknown config key 'env.bogus'; env 'panda' has: max_speed"),
         (["bogus=1"], "unknown config key 'bogus'; top-level keys: seed"),

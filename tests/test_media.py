@@ -40,7 +40,7 @@ def test_plot_compares_runs_with_a_band_over_seeds(tmp_path):
 
 
 def test_primitive_evaluation_bundle_and_video(tiny_omni_run, tmp_path):
-    env_vars = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL", "egl"))
+    env_vars = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL") or "egl")
     out = subprocess.run(
         [sys.executable, "-m", "mjxrl.evaluate", f"run={tiny_omni_run}", "runs=5", "video=true", "video_episodes=1"],
         capture_output=True,

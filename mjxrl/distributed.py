@@ -1,0 +1,61 @@
+"""Data-parallel runs over a mesh of devices with `jax.sharding`: one program for 1..N devices.
+
+`devices=all` (or a count) puts the training state on a one-axis mesh `("batch",)` of the local
+devices (all processes' devices after `jax.distributed.initialize()`, see `distributed=true`): every
+leaf whose leading axis is the batch of environments or the replay buffer's capacity is split along
+that axis, everything else (parameters, optimiser states, normaliser, keys, counters) is replicated.
+The agents' jitted chunks then run as one SPMD program: XLA partitions the rollouts and buffer work
+by the batch axis and inserts the all-reduces that average the gradients, so the sharded run
+computes what the one-device run with the same global batch computes. With one device nothing
+changes. Batched planning is split the same way (`shard_batch`).
+"""
+
+import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+
+def device_count(spec: str) -> int:
+    """Devices named by `devices=` ("all" or a count), checked against those present."""
+    available = jax.device_count()
+    if spec == "all":
+        return available
+    try:
+        n = int(spec)
+    except ValueError:
+        raise ValueError(f"devices must be 'all' or a positive count, got {spec!r}") from None
+    if not 1 <= n <= available:
+        raise ValueError(f"devices={n} but {available} device(s) are present")
+    return n
+
+
+def make_mesh(n: int) -> Mesh:
+    return Mesh(np.array(jax.devices()[:n]), ("batch",))
+
+
+def shardings(tree, mesh: Mesh, batch_sizes: set[int]):
+    """A NamedSharding per leaf: split along axis 0 when its length is one of `batch_sizes`, else replicated."""
+    n = mesh.devices.size
+    split, whole = NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec())
+
+    def one(leaf):
+        shape = getattr(leaf, "shape", ())
+        return split if len(shape) >= 1 and shape[0] in batch_sizes and shape[0] % n == 0 else whole
+
+    return jax.tree.map(one, tree)
+
+
+def batch_sizes(cfg) -> set[int]:
+    """The leading lengths that are batch axes in an agent's state: envs, and the replay capacity."""
+    algo = cfg.algo
+    sizes = {int(algo.num_envs)}
+    if hasattr(algo, "buffer_size"):
+        sizes.add(int(algo.buffer_size) // int(algo.num_envs) * int(algo.num_envs))
+    return sizes
+
+
+def shard_batch(tree, n: int):
+    """Put a batch (leading axis) of planning problems or keys on `n` devices, split along that axis."""
+    mesh = make_mesh(n)
+    lengths = {int(np.shape(x)[0]) for x in jax.tree.leaves(tree) if np.ndim(x) >= 1}
+    return jax.device_put(tree, shardings(tree, mesh, lengths))
