@@ -5,7 +5,7 @@
 Task: deliver an object from room r3 to room r6, starting in room r1 (`envs/omni/maps/office_tmp.yaml`).
 Experiments (each `runs` independent runs of `episodes` episodes, seeds 0..runs-1, as the slides' 50 x 40):
   main       TMP, TP-RL and TMP-RL from scratch
-  door       the same three, with door d3 (on the best route) closed from the middle episode on
+  door       the same three, with door d7 (on the best route, with a detour) closed from the middle episode on
   transfer   TMP-RL continuing from the learned values of a main run, with the start moved to room
              r5, against TMP-RL from scratch on that start (the slides' change of initial state)
 Per episode: the executed plan's seconds (reward = minus that) and the expected seconds of the plan
@@ -32,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DOMAIN = ROOT / "envs" / "omni" / "maps" / "office_tmp.yaml"
 TASK = ("r1", "r3", "r6")
 TRANSFER_START = "r5"
-DOOR = "d3"
+DOOR = "d7"
 METHODS = ("tmp", "tp_rl", "tmp_rl")
 
 
