@@ -164,7 +164,7 @@ def evaluate_run(args: dict) -> dict:
             keys = jax.random.split(jax.random.PRNGKey(seed), args["video_episodes"])
             names = env.primitive_names
             starts = [
-                env.reset_to(jnp.int32(primitives.PRIMITIVES_INDEX[names[i % len(names)]]), keys[i])
+                env.reset_to(jnp.int32(primitives.PRIMITIVE_INDEX[names[i % len(names)]]), keys[i])
                 for i in range(args["video_episodes"])
             ]
             result["videos"] = _videos(args, env, learner, state, starts)

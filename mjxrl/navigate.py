@@ -36,7 +36,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import envs  # noqa: F401  (quiet mujoco.mjx import, XLA flags)
-from envs.omni.primitive import PRIMITIVES
+from envs.omni.primitive import PRIMITIVE_INDEX
 from mjxrl import config, plan, policies, primitives
 from mjxrl.planning import grid_vi, maps
 
@@ -55,7 +55,7 @@ KEYS = {
     "video": False,
 }
 # grid_vi's move order -> PRIMITIVES' index (the policy's one-hot)
-MOVE_TO_PRIMITIVE = np.array([list(PRIMITIVES).index(name) for name in grid_vi.NAMES])
+MOVE_TO_PRIMITIVE = np.array([PRIMITIVE_INDEX[name] for name in grid_vi.NAMES])
 
 
 def parse_args(argv: list[str]) -> tuple[dict, grid_vi.GridConfig]:
@@ -151,7 +151,7 @@ def navigate(m: maps.Map, act, env, starts, goals, hidden, cfg, sensing, max_pri
     known = np.repeat(m.occupied[None], n, 0)
     truth = known | hidden
     execute = make_executor(env, act)
-    solve = jax.jit(lambda o, g, v: jax.vmap(lambda o, g, v: grid_vi.solve.__wrapped__(o, g, cfg, v))(o, g, v))
+    solve = jax.jit(lambda o, g, v: grid_vi.solve_batch.__wrapped__(o, g, cfg, v))
     goals_j = jnp.asarray(goals, jnp.int32)
     values = jnp.zeros((n, h, w), jnp.float32)
     tick = time.perf_counter()
@@ -282,61 +282,32 @@ def video(m: maps.Map, env, run: dict, path: Path, fps: int = 10) -> None:
     """A GIF of one run rendered with MuJoCo: the base, the map's walls (grey), the obstacles the map does
     not show (red, drawn from the start though the robot only learns of them on the way), the goal (green)."""
     import mujoco
-    from PIL import Image, ImageDraw
 
     from envs.omni import MODEL_PATH
+    from mjxrl import video as media
 
     spec = mujoco.MjSpec.from_file(str(MODEL_PATH))
     h, w = m.occupied.shape
     hidden = {tuple(c) for c in run["hidden"]}
-    for r in range(h):
-        for c in range(w):
-            if m.occupied[r, c] or (r, c) in hidden:
-                x, y = maps.cell_center(m, (r, c))
-                rgba = [0.85, 0.15, 0.1, 1] if (r, c) in hidden else [0.45, 0.45, 0.5, 1]
-                spec.worldbody.add_geom(
-                    type=mujoco.mjtGeom.mjGEOM_BOX,
-                    size=[m.cell / 2, m.cell / 2, 0.15],
-                    pos=[x, y, 0.15],
-                    rgba=rgba,
-                    contype=0,
-                    conaffinity=0,
-                )
+    blocks = m.occupied.copy()
+    for r, c in hidden:
+        blocks[r, c] = True
+    for r, c in np.argwhere(blocks):
+        x, y = maps.cell_center(m, (r, c))
+        rgba = [0.85, 0.15, 0.1, 1] if (r, c) in hidden else [0.45, 0.45, 0.5, 1]
+        media._marker(spec.worldbody, "box", rgba, group=0, size=[m.cell / 2, m.cell / 2, 0.15], pos=[x, y, 0.15])
     gx, gy = maps.cell_center(m, tuple(run["goal"]))
-    spec.worldbody.add_geom(
-        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-        size=[0.1, 0.002, 0],
-        pos=[gx, gy, 0.002],
-        rgba=[0.1, 0.7, 0.2, 1],
-        contype=0,
-        conaffinity=0,
-    )
+    media._marker(spec.worldbody, "cylinder", [0.1, 0.7, 0.2, 1], group=0, size=[0.1, 0.002, 0], pos=[gx, gy, 0.002])
     model = spec.compile()
-    if env.config.payload_mass <= 0:
-        model.geom_rgba[model.geom("payload").id, 3] = 0.0
-    data = mujoco.MjData(model)
-    renderer = mujoco.Renderer(model, 360, 480)
+    media.hide_payload(model, env)
     cam = mujoco.MjvCamera()
     cam.lookat[:] = [m.origin[0] + w * m.cell / 2, m.origin[1] + h * m.cell / 2, 0]
     cam.distance = 1.2 * max(w, h) * m.cell
     cam.elevation, cam.azimuth = -60, 90
     poses = np.array(run["poses"])
-    frames = []
-    for k, p in enumerate(poses):
-        data.qpos[:3] = p
-        mujoco.mj_forward(model, data)
-        renderer.update_scene(data, cam)
-        image = Image.fromarray(renderer.render())
-        draw = ImageDraw.Draw(image)
-        seconds = k * env.dt
-        draw.text(
-            (8, 8),
-            f"t = {seconds:5.1f} s   {run['outcome']} ({len(run['primitives'])} primitives, {run['replans']} replans)",
-            fill=(0, 0, 0),
-        )
-        frames.append(image)
-    renderer.close()
-    frames[0].save(path, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0)
+    summary = f"{run['outcome']} ({len(run['primitives'])} primitives, {run['replans']} replans)"
+    captions = [f"t = {k * env.dt:5.1f} s   {summary}" for k in range(len(poses))]
+    media.write_gif(model, poses, cam, captions, path, fps=fps, fill=(0, 0, 0))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -49,24 +49,29 @@ DEFAULT_PLANNER = PlannerConfig()
 KEYS = {"planner": "rrtc", "env": "panda", "n": "64", "seed": "0", "problems": None, "out": None}
 
 
+def _setting(key: str, value: str, defaults, kind: str):
+    """(name, value) of a `kind.NAME=VALUE` override of a config dataclass, cast by its default's type."""
+    name = key.removeprefix(f"{kind}.")
+    fields = [f.name for f in dataclasses.fields(defaults)]
+    if name not in fields:
+        raise config.ConfigError(f"unknown {kind} setting '{name}'; allowed: {', '.join(fields)}")
+    cast = type(getattr(defaults, name))  # int or float, as the field's default
+    try:
+        return name, cast(value)
+    except ValueError:
+        raise config.ConfigError(f"{key} must be a number, got {value!r}") from None
+
+
 def parse_args(argv: list[str]) -> tuple[dict, PlannerConfig]:
     if not argv or argv[0] != "panda":
         raise config.ConfigError(
             "the first argument names the planner family: python -m mjxrl.plan panda|grid [key=value ...]"
         )
     args, planner = dict(KEYS), {}
-    fields = [f.name for f in dataclasses.fields(PlannerConfig)]
     for item in argv[1:]:
         key, eq, value = item.partition("=")
         if key.startswith("planner.") and eq:
-            name = key.removeprefix("planner.")
-            if name not in fields:
-                raise config.ConfigError(f"unknown planner setting '{name}'; allowed: {', '.join(fields)}")
-            cast = type(getattr(DEFAULT_PLANNER, name))  # int or float, as the field's default
-            try:
-                planner[name] = cast(value)
-            except ValueError:
-                raise config.ConfigError(f"{key} must be a number, got {value!r}") from None
+            name, planner[name] = _setting(key, value, DEFAULT_PLANNER, "planner")
             continue
         if not eq or key not in KEYS:
             allowed = ", ".join([k + "=..." for k in KEYS] + ["planner.KEY=..."])
@@ -187,18 +192,10 @@ def parse_grid_args(argv: list[str]) -> tuple[dict, object]:
     from mjxrl.planning import grid_vi
 
     args, values = {"map": None, "start": None, "goal": None, "cell": 0.25}, {}
-    fields = {f.name: f for f in dataclasses.fields(grid_vi.GridConfig)}
     for item in argv:
         key, eq, value = item.partition("=")
         if key.startswith("grid.") and eq:
-            name = key.removeprefix("grid.")
-            if name not in fields:
-                raise config.ConfigError(f"unknown grid setting '{name}'; allowed: {', '.join(fields)}")
-            cast = type(getattr(grid_vi.GridConfig(), name))
-            try:
-                values[name] = cast(value)
-            except ValueError:
-                raise config.ConfigError(f"{key} must be a number, got {value!r}") from None
+            name, values[name] = _setting(key, value, grid_vi.GridConfig(), "grid")
             continue
         if not eq or key not in args:
             allowed = ", ".join([k + "=..." for k in args] + ["grid.KEY=..."])

@@ -15,10 +15,9 @@ from typing import Any, NamedTuple
 import jax
 import numpy as np
 
-from envs.omni.primitive import PAPER_TABLE1, PRIMITIVES
+from envs.omni.primitive import PAPER_TABLE1, PRIMITIVE_INDEX, PRIMITIVES
 from mjxrl import config, policies
 
-PRIMITIVES_INDEX = {name: i for i, name in enumerate(PRIMITIVES)}
 LIBRARY = Path(__file__).resolve().parents[1] / "envs" / "omni" / "policies"
 VARIANTS = ("no_payload", "payload")
 
@@ -33,7 +32,7 @@ class Library(NamedTuple):
     def index(name: str) -> int:
         if name not in PRIMITIVES:
             raise config.ConfigError(f"unknown primitive '{name}'; known: {', '.join(PRIMITIVES)}")
-        return list(PRIMITIVES).index(name)
+        return PRIMITIVE_INDEX[name]
 
 
 def load(variant: str = "no_payload", root: Path = LIBRARY) -> Library:
@@ -51,7 +50,7 @@ def load(variant: str = "no_payload", root: Path = LIBRARY) -> Library:
 def evaluate(env, act, runs: int, seed: int) -> dict:
     """Per primitive of `env`: errors and successes over `runs` episodes (deterministic policy)."""
     names = env.primitive_names
-    index = np.repeat([list(PRIMITIVES).index(n) for n in names], runs)
+    index = np.repeat([PRIMITIVE_INDEX[n] for n in names], runs)
     keys = jax.random.split(jax.random.PRNGKey(seed), index.shape[0])
 
     def run(index, keys):

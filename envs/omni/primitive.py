@@ -39,6 +39,7 @@ PRIMITIVES = {
     "right_25cm": (0.0, -0.25),
     "left_25cm": (0.0, 0.25),
 }
+PRIMITIVE_INDEX = {name: i for i, name in enumerate(PRIMITIVES)}  # the one-hot's order
 # The paper's Table 1 (PILCO on the Robotino): mean distance error (cm), mean angle error (deg),
 # successful runs / runs.
 PAPER_TABLE1 = {
@@ -139,7 +140,7 @@ class OmniPrimitive(Env):
         self._data0 = mjx.make_data(self.mj_model)
         self._substeps = int(round(config.ctrl_dt / config.sim_dt))
         self.primitive_names = config.names()
-        self._indices = jnp.asarray([list(PRIMITIVES).index(n) for n in self.primitive_names], jnp.int32)
+        self._indices = jnp.asarray([PRIMITIVE_INDEX[n] for n in self.primitive_names], jnp.int32)
         self._goals = jnp.asarray([PRIMITIVES[n] for n in PRIMITIVES], jnp.float32)  # [8, 2]
 
     @property

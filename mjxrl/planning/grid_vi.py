@@ -178,9 +178,14 @@ def solve(occupied: jax.Array, goal: jax.Array, cfg: GridConfig = GridConfig(), 
 
 
 @partial(jax.jit, static_argnames=("cfg",))
-def solve_batch(occupied: jax.Array, goals: jax.Array, cfg: GridConfig = GridConfig()) -> Solution:
-    """`solve` over a batch of maps `[B, H, W]` and goals `[B, 2]` (iterations: each map's own count)."""
-    return jax.vmap(lambda o, g: solve.__wrapped__(o, g, cfg))(occupied, goals)
+def solve_batch(
+    occupied: jax.Array, goals: jax.Array, cfg: GridConfig = GridConfig(), init: jax.Array | None = None
+) -> Solution:
+    """`solve` over a batch of maps `[B, H, W]` and goals `[B, 2]` (iterations: each map's own count);
+    `init` ([B, H, W]) warm-starts every map."""
+    if init is None:
+        return jax.vmap(lambda o, g: solve.__wrapped__(o, g, cfg))(occupied, goals)
+    return jax.vmap(lambda o, g, v: solve.__wrapped__(o, g, cfg, v))(occupied, goals, init)
 
 
 @partial(jax.jit, static_argnames=("cfg", "window"))
@@ -212,11 +217,11 @@ def local_update(
     # so every updated cell's moves, and the walls next to their destinations, are the map's own.
     valid, reward, short_reward, at_goal = model(occ_c, goal - jnp.stack([r0, c0]), cfg)
 
-    def interior(n, lo, size, total):
+    def interior(lo, size, total):
         i = jnp.arange(size)
         return ((i >= band) | (lo == 0)) & ((i < size - band) | (lo + size == total))
 
-    update = interior(h, r0, size_r, h)[:, None] & interior(w, c0, size_c, w)[None, :] & ~occ_c
+    update = interior(r0, size_r, h)[:, None] & interior(c0, size_c, w)[None, :] & ~occ_c
     v_c, i, res = _iterate(v_c, valid, reward, short_reward, at_goal, ~occ_c, cfg, update)
     v = jax.lax.dynamic_update_slice(jnp.asarray(values, jnp.float32), v_c, (r0, c0))
     v = jnp.where(occ, 0.0, v)
