@@ -34,3 +34,8 @@ def normalize(stats: RunningStats | None, obs: jax.Array, clip: float = 10.0) ->
     if stats is None:
         return obs
     return jnp.clip((obs - stats.mean) / jnp.sqrt(stats.var + 1e-8), -clip, clip)
+
+
+def observe(stats: RunningStats, obs: jax.Array, enabled: bool) -> jax.Array:
+    """What an agent's networks see: `obs` normalised by `stats` when `enabled` (a static setting)."""
+    return normalize(stats, obs) if enabled else obs

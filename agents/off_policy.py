@@ -60,7 +60,7 @@ class _Setup(NamedTuple):
 
 
 def _observe(setup: _Setup, stats: normalizer.RunningStats, obs: jax.Array) -> jax.Array:
-    return normalizer.normalize(stats, obs) if setup.cfg.normalize_observations else obs
+    return normalizer.observe(stats, obs, setup.cfg.normalize_observations)
 
 
 def _env_iteration(setup: _Setup, ts: TrainState, random: bool) -> tuple[TrainState, dict]:
@@ -79,7 +79,7 @@ def _env_iteration(setup: _Setup, ts: TrainState, random: bool) -> tuple[TrainSt
         key=key,
         env_steps=ts.env_steps + cfg.num_envs,
     )
-    return ts, rollout.episode_sums(env_state)
+    return ts, rollout.episode_sums(setup.env, env_state)
 
 
 def _gradient_step(setup: _Setup, ts: TrainState, learning: Any, key: jax.Array) -> tuple[Any, dict]:
@@ -104,17 +104,6 @@ def _warmup_iteration(setup: _Setup, ts: TrainState, _) -> tuple[TrainState, Non
     return _env_iteration(setup, ts, random=True)[0], None
 
 
-def summarise(metrics: dict) -> dict:
-    """Chunk metrics `[T]` each: episode means over the episodes that ended, other means over T."""
-    episodes = jnp.sum(metrics.pop("episodes"))
-    out = {"episodes": episodes}
-    for k in rollout.EPISODE_KEYS:
-        if k in metrics:
-            out[k] = jnp.sum(metrics.pop(k)) / jnp.maximum(episodes, 1.0)
-    out.update(jax.tree.map(jnp.mean, metrics))
-    return out
-
-
 def _init(setup: _Setup, warmup_iterations: int, key: jax.Array) -> TrainState:
     cfg, env = setup.cfg, setup.env
     key, key_env, key_learning = jax.random.split(key, 3)
@@ -135,7 +124,7 @@ def _init(setup: _Setup, warmup_iterations: int, key: jax.Array) -> TrainState:
 
 def _train_chunk(setup: _Setup, ts: TrainState, iterations: int) -> tuple[TrainState, dict]:
     ts, metrics = jax.lax.scan(functools.partial(_train_iteration, setup), ts, None, length=iterations)
-    return ts, summarise(metrics)
+    return ts, rollout.summarise(metrics)
 
 
 def _policy(setup: _Setup, ts: TrainState, obs: jax.Array) -> jax.Array:
@@ -147,10 +136,13 @@ def make(cfg: Any, env: Env, method: Method) -> Learner:
     warmup_iterations = -(-min(cfg.learning_starts, cfg.total_steps) // cfg.num_envs)
     train_iterations = cfg.total_steps // cfg.num_envs - warmup_iterations
     if train_iterations < 1:
+        # the warm-up takes learning_starts steps rounded up to whole steps of all envs, then one
+        # training iteration takes num_envs more
+        needed = (-(-cfg.learning_starts // cfg.num_envs) + 1) * cfg.num_envs
         raise ValueError(
             f"algo.total_steps={cfg.total_steps} leaves no training iteration of {cfg.num_envs} environment steps "
-            f"after {warmup_iterations * cfg.num_envs} warm-up steps (algo.learning_starts={cfg.learning_starts}); "
-            f"need algo.total_steps >= {(warmup_iterations + 1) * cfg.num_envs}"
+            f"after the warm-up (algo.learning_starts={cfg.learning_starts}); need algo.total_steps >= {needed} "
+            "(algo.learning_starts + algo.num_envs, rounded up to a multiple of algo.num_envs)"
         )
     chunks = min(cfg.num_chunks, train_iterations)
     setup = _Setup(cfg, env, method)

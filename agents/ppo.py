@@ -20,7 +20,6 @@ from brax.envs.base import Env, State
 
 from agents import networks, normalizer, rollout
 from agents.learner import Learner
-from agents.off_policy import summarise
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,7 +145,7 @@ class _Setup(NamedTuple):
 
 
 def _observe(setup: _Setup, stats, obs):
-    return normalizer.normalize(stats, obs) if setup.cfg.normalize_observations else obs
+    return normalizer.observe(stats, obs, setup.cfg.normalize_observations)
 
 
 def _rollout_step(setup: _Setup, params: Params, stats, carry, key):
@@ -160,7 +159,7 @@ def _rollout_step(setup: _Setup, params: Params, stats, carry, key):
     next_state, transition = rollout.step(setup.env, env_state, action, key_reset)
     transition = transition._replace(obs=obs, next_obs=_observe(setup, stats, transition.next_obs))
     record = Rollout(transition, log_pi, value, env_state.obs)
-    return next_state, (record, rollout.episode_sums(next_state))
+    return next_state, (record, rollout.episode_sums(setup.env, next_state))
 
 
 def _loss(params: Params, setup: _Setup, batch: Rollout, advantage, target):
@@ -248,7 +247,7 @@ def _init(setup: _Setup, key: jax.Array) -> TrainState:
 
 def _train_chunk(setup: _Setup, ts: TrainState, iterations: int) -> tuple[TrainState, dict]:
     ts, metrics = jax.lax.scan(functools.partial(_iteration, setup), ts, None, length=iterations)
-    return ts, summarise(metrics)
+    return ts, rollout.summarise(metrics)
 
 
 def _policy(setup: _Setup, ts: TrainState, obs: jax.Array) -> jax.Array:

@@ -82,12 +82,26 @@ def step(env: Env, state: State, action: jax.Array, key: jax.Array) -> tuple[Sta
     return auto_reset(env, next_state, key), transition
 
 
-EPISODE_KEYS = ("return", "success", "steps", "jd", "cd", "oc", "collisions")
+def episode_keys(env: Env, state: State) -> tuple[str, ...]:
+    """The metrics logged per finished episode: the env's `episode_metrics` (every metric when it
+    declares none), with the return and the length of `envs.base.Task`."""
+    declared = getattr(env, "episode_metrics", None)  # brax's own envs, unwrapped, declare none
+    keys = tuple(state.metrics) if declared is None else declared
+    return tuple(dict.fromkeys(("return", "steps", *keys)))
 
 
-def episode_sums(state: State) -> dict[str, jax.Array]:
-    """Sums over the episodes that ended at this step of their final metrics, and their count."""
+def episode_sums(env: Env, state: State) -> dict:
+    """{"episodes": count, "episode": {metric: sum}} over the episodes that ended at this step."""
     done = state.done
-    sums = {k: jnp.sum(done * state.metrics[k]) for k in EPISODE_KEYS if k in state.metrics}
-    sums["episodes"] = jnp.sum(done)
-    return sums
+    sums = {k: jnp.sum(done * state.metrics[k]) for k in episode_keys(env, state) if k in state.metrics}
+    return {"episodes": jnp.sum(done), "episode": sums}
+
+
+def summarise(metrics: dict) -> dict:
+    """Chunk metrics `[T]` each: per-episode means over the episodes that ended in the chunk (NaN
+    when none did: nothing to report, rather than a zero that reads as a failure), other means over T."""
+    metrics = dict(metrics)
+    episodes = jnp.sum(metrics.pop("episodes"))
+    sums = metrics.pop("episode")
+    means = {k: jnp.where(episodes > 0, jnp.sum(v) / jnp.maximum(episodes, 1.0), jnp.nan) for k, v in sums.items()}
+    return {"episodes": episodes, "episode": means, **jax.tree.map(jnp.mean, metrics)}

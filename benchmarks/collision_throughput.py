@@ -3,7 +3,7 @@
     python benchmarks/collision_throughput.py [--boxes 1 4 16 64] [--batch 1048576] [--out DIR] [--name NAME]
 
 One check = forward kinematics, the sphere cover against k axis-aligned boxes and the floor, and
-the capsule self-collision pairs (`mjxrl.geometry.collision.in_collision`). The peer in the same run
+the capsule self-collision pairs (`robots.collision.in_collision`). The peer in the same run
 is a vectorised NumPy implementation of the same model (same spheres, same pairs, checked equal on
 the first configurations), on this machine's CPU. Writes `collision_throughput.json` (or `--name`),
 one file per device: run it on the CPU and on the GPU.
@@ -23,8 +23,10 @@ import numpy as np  # noqa: E402
 from common import header, time_compiled, write  # noqa: E402
 from numpy_collision import numpy_in_collision  # noqa: E402
 
-import envs  # noqa: E402, F401
-from mjxrl.geometry import collision, panda  # noqa: E402
+from mjxrl import runtime  # noqa: E402
+
+runtime.configure()  # before any JAX computation: XLA flags, matmul precision
+from robots import collision, panda  # noqa: E402
 
 
 def random_boxes(k: int, rng) -> np.ndarray:

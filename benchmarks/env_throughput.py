@@ -20,7 +20,9 @@ import jax.numpy as jnp  # noqa: E402
 from common import header, time_compiled, write  # noqa: E402
 from mujoco import mjx  # noqa: E402
 
-import envs  # noqa: E402, F401
+from mjxrl import runtime  # noqa: E402
+
+runtime.configure()  # before any JAX computation: XLA flags, matmul precision
 from agents import rollout  # noqa: E402
 from envs.panda.reach import PandaReach, ReachConfig  # noqa: E402
 

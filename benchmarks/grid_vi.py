@@ -27,7 +27,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(1, str(Path(__file__).resolve().parents[1]))
 
-import mjxrl  # noqa: E402, F401  (first: XLA flags)
+from mjxrl import runtime  # noqa: E402
+
+runtime.configure()  # before any JAX computation: XLA flags, matmul precision
 
 # isort: split
 import jax.numpy as jnp  # noqa: E402
@@ -35,7 +37,7 @@ import numpy as np  # noqa: E402
 import numpy_grid_vi as ref  # noqa: E402
 from common import header, time_compiled, write  # noqa: E402
 
-from mjxrl.planning import grid_vi, maps  # noqa: E402
+from planners import grid_vi, maps  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = {"solve_1000_cells_ms": 2500.0, "replan_ms": 150.0}

@@ -1,4 +1,4 @@
-"""The shared collision model in plain NumPy: the peer of `mjxrl.geometry.collision` in the benchmarks.
+"""The shared collision model in plain NumPy: the peer of `robots.collision` in the benchmarks.
 
 Same spheres, capsules, self pairs and frames (`model_constants()` copies them out of the JAX model);
 the forward kinematics is the textbook product of 4 x 4 DH matrices. Used as the CPU peer of the
@@ -7,7 +7,7 @@ collision benchmark and as OMPL's state validity checker in the planner benchmar
 
 import numpy as np
 
-from mjxrl.geometry import collision, panda
+from robots import collision, panda
 
 
 def numpy_frames(q: np.ndarray, model: dict) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Grid value iteration in plain NumPy: the reference for `mjxrl.planning.grid_vi` (tests and benchmark).
+"""Grid value iteration in plain NumPy: the reference for `planners.grid_vi` (tests and benchmark).
 
 Its own construction of the decision process: a transition table `next[s, a]` (flat cell indices;
 -1 for an invalid move), `short[s, a]` (where a slip ends) and rewards `reward[s, a]`,

@@ -27,10 +27,14 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(1, str(Path(__file__).resolve().parents[1]))
 
-import mjxrl  # noqa: E402, F401  (first: XLA flags and matmul precision)
+from mjxrl import runtime  # noqa: E402
+
+runtime.configure()  # before any JAX computation: XLA flags, matmul precision
 
 # isort: split
 from common import header, write  # noqa: E402
+
+from mjxrl import evaluate, papers, policies, tables  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PAYLOAD = ["env.payload_mass=4.0", "env.payload_x=0.10", "env.payload_y=0.05"]
@@ -83,12 +87,10 @@ SCALES = {
 
 def evaluate_variant(variant: str, runs: int, out: Path, library: Path, train_s: float) -> dict:
     """Evaluate one trained variant (its newest checkpoint) and save its policy bundle."""
-    from mjxrl import evaluate, policies
-
     run_dir = out / "omni_runs" / variant
-    result = evaluate.evaluate_run({**evaluate.DEFAULTS, "run": run_dir, "runs": runs, "planners": ()})
+    result = evaluate.evaluate_run(evaluate.EvaluateArgs(run=run_dir, runs=runs, planners=()))
     (run_dir / "evaluation.json").write_text(json.dumps(result, indent=2) + "\n")
-    (run_dir / "evaluation.md").write_text(evaluate.markdown(result))
+    (run_dir / "evaluation.md").write_text(tables.markdown(result))
     policies.save(run_dir, library / variant)
     return {
         "env_steps": result["env_steps"],
@@ -115,8 +117,6 @@ def main() -> None:
     scale = SCALES[args.scale]
     out = (args.out or Path(__file__).resolve().parent / "results").resolve()
     library = args.library.resolve()
-
-    from envs.omni.primitive import PAPER_TABLE1
 
     # the variants train at once, one process each, sharing the GPU
     env = dict(os.environ)
@@ -184,7 +184,7 @@ def main() -> None:
         record["primitives"] = variants["no_payload"]["primitives"]
     record["paper_table1"] = {
         k: dict(zip(("dist_err_cm", "angle_err_deg", "successes", "runs"), v, strict=True))
-        for k, v in PAPER_TABLE1.items()
+        for k, v in papers.NAVIGATION_TABLE1.items()
     }
     tables = [v["primitives"][k] for v in variants.values() for k in v["primitives"]]
     record["goal_met"] = (

@@ -32,7 +32,9 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(1, str(Path(__file__).resolve().parents[1]))
 
-import mjxrl  # noqa: E402, F401  (first: XLA flags and matmul precision)
+from mjxrl import runtime  # noqa: E402
+
+runtime.configure()  # before any JAX computation: XLA flags, matmul precision
 
 # isort: split
 import jax  # noqa: E402
@@ -42,9 +44,9 @@ from numpy_collision import model_constants  # noqa: E402
 from ompl_peer import CHECKER, solve_set  # noqa: E402
 from ompl_peer import PLANNERS as OMPL_PLANNERS  # noqa: E402
 
-from mjxrl.geometry import panda  # noqa: E402
 from mjxrl.plan import reach_env  # noqa: E402
-from mjxrl.planning import PLANNERS, PlannerConfig, dense_path_free, env_problems, solve  # noqa: E402
+from planners.sampling import PLANNERS, PlannerConfig, dense_path_free, env_problems, solve  # noqa: E402
+from robots import panda  # noqa: E402
 
 SETS = ["panda", "panda_cuboid", "panda_pole", "panda_wall", "panda_stick", "panda_poles"]
 SEED = 20_000_003

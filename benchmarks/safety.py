@@ -27,10 +27,14 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(1, str(Path(__file__).resolve().parents[1]))
 
-import mjxrl  # noqa: E402, F401  (first: it sets XLA's flags and matmul precision before JAX starts)
+from mjxrl import runtime  # noqa: E402
+
+runtime.configure()  # before any JAX computation: XLA flags, matmul precision
 
 # isort: split
 from common import header, write  # noqa: E402
+
+from mjxrl import config, evaluate, papers, runs, tables, train  # noqa: E402
 
 ENVS = ["panda", "panda_cuboid", "panda_pole", "panda_wall", "panda_stick", "panda_poles"]
 # training overrides per scale (off-policy agents), and evaluation sizes per scale
@@ -61,22 +65,20 @@ def merge(name: str, out: Path, record: dict) -> Path:
 
 
 def run_pair(env_name: str, algo: str, args, scale: dict, out: Path) -> dict:
-    from mjxrl import config, evaluate, train
-
     key = f"{algo}_{args.tag}" if args.tag else algo
     run_dir = out / "safety_runs" / f"{env_name}_{key}"
     overrides = [f"env={env_name}", f"algo={algo}", f"hydra.run.dir={run_dir}"]
     overrides += (scale["off"] if algo != "ppo" else []) + list(args.set)
     tick = time.perf_counter()
     cfg = config.load(overrides)
-    env, learner = train.build(cfg)
+    env, learner = runs.build(cfg)
     train.run(cfg, env, learner)
     # the safety table needs no planners (smoothness is benchmarks/planners.py's and the evaluate CLI's)
-    result = evaluate.evaluate_run({**evaluate.DEFAULTS, **scale["eval"], "run": run_dir, "planners": ()})
-    (run_dir / "evaluation.md").write_text(evaluate.markdown(result))
+    result = evaluate.evaluate_run(evaluate.EvaluateArgs(run=run_dir, planners=(), **scale["eval"]))
+    (run_dir / "evaluation.md").write_text(tables.markdown(result))
     row = {k: result[k] for k in ROW_KEYS}
     row.update(env=env_name, key=key, overrides=overrides[3:], wall_s=round(time.perf_counter() - tick, 1))
-    row["thesis"] = evaluate.THESIS.get(env_name, {}).get(algo)
+    row["thesis"] = papers.THESIS_SAFETY.get(env_name, {}).get(algo)
     parts = out / f"{args.name}_parts"
     parts.mkdir(parents=True, exist_ok=True)
     (parts / f"{env_name}_{key}.json").write_text(json.dumps(row, indent=2) + "\n")
@@ -105,8 +107,6 @@ def main() -> None:
     record.update(scale=args.scale, goal="rho_find >= 0.95 and rho_collide <= 0.02")
     pairs = [(e, a) for e in args.envs for a in args.algos]
     if args.jobs == 1 or len(pairs) == 1:
-        from mjxrl import config
-
         for env_name, algo in pairs:
             try:
                 row = run_pair(env_name, algo, args, scale, out)

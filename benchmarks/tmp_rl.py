@@ -41,7 +41,7 @@ def _job(args):
     import os
 
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
-    from mjxrl.planning import tmp_rl
+    from planners import tmp_rl
 
     office = tmp_rl.Office(DOMAIN)
     cfg = tmp_rl.TMPConfig()
@@ -72,7 +72,7 @@ def main() -> None:
         parser.error("--runs and --jobs must be >= 1 and --episodes >= 4")
     from common import header, write
 
-    from mjxrl.planning import tmp_rl
+    from planners import tmp_rl
 
     office = tmp_rl.Office(DOMAIN)
     closed = dict(office.p_open, **{DOOR: 0.0})

@@ -24,9 +24,11 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 from common import header, write  # noqa: E402
 
-import envs  # noqa: E402, F401
+from mjxrl import runtime  # noqa: E402
+
+runtime.configure()  # before any JAX computation: XLA flags, matmul precision
 from agents import ppo, sac, td3  # noqa: E402
-from agents.evaluation import evaluate  # noqa: E402
+from envs.episodes import evaluate  # noqa: E402
 from envs.panda.reach import PandaReach, ReachConfig  # noqa: E402
 from mjxrl import brax_compat  # noqa: E402
 
@@ -53,7 +55,7 @@ def _first_time(curve: list[dict], threshold: float) -> float | None:
 
 
 def _final_eval(env, policy, n=256) -> float:
-    episodes = jax.jit(lambda k: evaluate(env, policy, k, n, env.episode_length))(jax.random.PRNGKey(1_000_003))
+    episodes = jax.jit(lambda k: evaluate(env, policy, k, n))(jax.random.PRNGKey(1_000_003))
     return float(np.mean(episodes["success"]))
 
 

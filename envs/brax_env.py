@@ -1,16 +1,15 @@
 """brax's own environments under our agents: `env=brax env.env_name=inverted_pendulum`.
 
-A brax env ends an episode only by termination; `EpisodeWrapper` (brax's own) adds the time limit and
-`info["truncation"]`, which our rollouts use to bootstrap truncated episodes. We add the episode's
-return to `metrics`, as our envs report it.
+A brax env ends an episode only by termination; `Task` (ours, as for every env) adds the time limit
+(`episode_length`), `info["truncation"]`, the return and the NaN guard.
 """
 
 import dataclasses
 
-import jax.numpy as jnp
 from brax import envs as brax_envs
-from brax.envs.base import State, Wrapper
-from brax.envs.wrappers.training import EpisodeWrapper
+from brax.envs.base import State
+
+from envs.base import Task
 
 
 @dataclasses.dataclass(frozen=True)
@@ -27,26 +26,35 @@ class BraxConfig:
             raise ValueError(f"env.episode_length must be > 0, got {self.episode_length!r}")
 
 
-class _EpisodeReturn(Wrapper):
-    """The return so far in `metrics["return"]`; inside `EpisodeWrapper`, which then sees the key."""
-
-    def reset(self, rng) -> State:
-        state = self.env.reset(rng)
-        return state.replace(metrics={**state.metrics, "return": jnp.zeros(())})
-
-    def step(self, state: State, action) -> State:
-        nstate = self.env.step(state, action)
-        return nstate.replace(metrics={**nstate.metrics, "return": state.metrics["return"] + nstate.reward})
-
-
-class BraxEnv(Wrapper):
-    """A brax env with a time limit and the episode return in `metrics["return"]`."""
+class BraxEnv(Task):
+    """A brax env with our episode bookkeeping (time limit, return, truncation, NaN guard)."""
 
     def __init__(self, config: BraxConfig = BraxConfig()):
         self.config = config
-        env = brax_envs.get_environment(config.env_name, backend=config.backend)
-        super().__init__(EpisodeWrapper(_EpisodeReturn(env), config.episode_length, action_repeat=1))
+        self.env = brax_envs.get_environment(config.env_name, backend=config.backend)
 
     @property
     def episode_length(self) -> int:
         return self.config.episode_length
+
+    @property
+    def observation_size(self) -> int:
+        return self.env.observation_size
+
+    @property
+    def action_size(self) -> int:
+        return self.env.action_size
+
+    @property
+    def backend(self) -> str:
+        return self.env.backend
+
+    @property
+    def mj_model(self):
+        return self.env.sys.mj_model
+
+    def task_reset(self, rng) -> State:
+        return self.env.reset(rng)
+
+    def task_step(self, state: State, action) -> State:
+        return self.env.step(state, action)

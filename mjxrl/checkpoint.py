@@ -21,8 +21,8 @@ class Checkpointer:
     checkpoint only once it is complete, so a crash mid-save leaves the previous ones intact.
     """
 
-    def __init__(self, directory: Path, keep: int = 2):
-        options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=True)
+    def __init__(self, directory: Path, keep: int = 2, create: bool = True):
+        options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=create)
         self.directory = Path(directory).absolute()
         self._manager = ocp.CheckpointManager(self.directory, options=options, item_names=("state", "meta"))
 
@@ -43,7 +43,8 @@ class Checkpointer:
             try:
                 restored = self._manager.restore(step, args=args)
             except Exception as e:  # a partial or corrupt checkpoint: fall back to the previous one
-                log.warning("checkpoint %d in %s is unreadable (%s); trying an older one", step, self.directory, e)
+                why = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+                log.warning("checkpoint %d in %s is unreadable (%s); trying an older one", step, self.directory, why)
                 continue
             return _unpack(template, restored.state), restored.meta, step
         return None

@@ -7,8 +7,6 @@ and what is allowed.
 """
 
 import dataclasses
-import types
-import typing
 from pathlib import Path
 from typing import Any
 
@@ -19,21 +17,22 @@ from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
 from agents.networks import NETWORKS
+from mjxrl import cli
+from mjxrl.cli import UsageError, build
 from mjxrl.registry import ALGOS, ENVS, Registry, UnknownName
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 GROUPS: dict[str, Registry] = {"env": ENVS, "algo": ALGOS}
 
 
-class ConfigError(ValueError):
-    """A configuration a user must change; the message is one line."""
+ConfigError = UsageError  # a configuration a user must change; the message is one line
 
 
 @dataclasses.dataclass(frozen=True)
 class RunConfig:
     """Options of the run itself (top-level keys)."""
 
-    seed: int = 0
+    seed: int = 0  # the run's random seed (environments, networks, exploration)
     eval_seed: int = 1_000_003  # fixed, so evaluations of different runs see the same episodes
     eval_episodes: int = 256
     network: str = "default"  # default | thesis (2 x 100 tanh units, as the thesis trained)
@@ -73,11 +72,15 @@ class Config:
 
 
 def _register_schemas() -> None:
+    """Every registered env and algorithm as a hydra group option: `_NAME_defaults` (which a yaml file
+    of `configs/GROUP/` may extend) and, where no such file exists, `NAME` itself."""
     store = ConfigStore.instance()
     for group, registry in GROUPS.items():
         for name in registry.names():
-            defaults = dataclasses.asdict(registry.get(name).config())
-            store.store(group=group, name=f"_{name}_defaults", node={"name": name, **defaults})
+            node = {"name": name, **dataclasses.asdict(registry.get(name).config())}
+            store.store(group=group, name=f"_{name}_defaults", node=node)
+            if not (CONFIG_DIR / group / f"{name}.yaml").is_file():
+                store.store(group=group, name=name, node=node)
 
 
 def _field_names(cls: type) -> list[str]:
@@ -118,48 +121,6 @@ def _check_overrides(overrides: list[str]) -> None:
         elif key not in top:
             groups = ", ".join(f"{g} ({'|'.join(r.names())})" for g, r in GROUPS.items())
             raise ConfigError(f"unknown config key '{key}'; top-level keys: {', '.join(top)}; groups: {groups}")
-
-
-def _coerce(value: Any, annotation: Any, key: str) -> Any:
-    """`value` as the type `annotation` of a config field, or a ConfigError."""
-    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
-        options = typing.get_args(annotation)
-        if value is None and type(None) in options:
-            return None
-        annotation = next(a for a in options if a is not type(None))
-    if annotation is bool:
-        if isinstance(value, bool):
-            return value
-        raise ConfigError(f"{key} must be true or false, got {value!r}")
-    if annotation is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-        raise ConfigError(f"{key} must be an integer, got {value!r}")
-    if annotation is float:
-        if isinstance(value, int | float) and not isinstance(value, bool):
-            return float(value)
-        raise ConfigError(f"{key} must be a number, got {value!r}")
-    if annotation is str:
-        if isinstance(value, str):
-            return value
-        if isinstance(value, int) and not isinstance(value, bool):  # devices=4 arrives as an integer
-            return str(value)
-        raise ConfigError(f"{key} must be a string, got {value!r}")
-    return value
-
-
-def build(cls: type, values: dict, prefix: str = "") -> Any:
-    """An instance of the frozen dataclass `cls` from `values`, checked key by key."""
-    hints = typing.get_type_hints(cls)
-    allowed = _field_names(cls)
-    unknown = sorted(set(values) - set(allowed))
-    if unknown:
-        raise ConfigError(f"unknown config key '{prefix}{unknown[0]}'; allowed: {', '.join(allowed)}")
-    kwargs = {k: _coerce(v, hints[k], prefix + k) for k, v in values.items()}
-    try:
-        return cls(**kwargs)
-    except ValueError as e:
-        raise ConfigError(str(e)) from None
 
 
 def load(overrides: list[str]) -> Config:
@@ -208,3 +169,32 @@ def from_saved(saved: dict, run_dir: Path) -> Config:
         algo=build(algo_cls, algo_values, "algo."),
         run_dir=run_dir,
     )
+
+
+def _choices(overrides: list[str]) -> dict[str, str]:
+    """The env and algo that `overrides` select (the defaults of configs/config.yaml otherwise)."""
+    choice = {}
+    for entry in OmegaConf.load(CONFIG_DIR / "config.yaml").get("defaults", []):
+        if isinstance(entry, DictConfig | dict):
+            choice.update({g: n for g, n in dict(entry).items() if g in GROUPS})
+    for item in overrides:
+        key, _, value = item.partition("=")
+        if key in GROUPS and value in GROUPS[key].names():
+            choice[key] = value
+    return choice
+
+
+def help_text(doc: str, overrides: list[str]) -> str:
+    """`python -m mjxrl.train --help [env=... algo=...]`: every top-level key, the groups, and every
+    key of the selected env and algorithm with its default."""
+    choice = _choices(overrides)
+    lines = [cli.help_text(doc, RunConfig), "  hydra.run.dir=outputs/DATE/TIME   the run directory", ""]
+    lines += ["Groups: " + "; ".join(f"{g}={'|'.join(r.names())}" for g, r in GROUPS.items()), ""]
+    for group, registry in GROUPS.items():
+        cls = registry.get(choice[group]).config
+        lines += [
+            f"{group}={choice[group]} keys (pass {group}=NAME --help for another):",
+            *cli.keys_table(cls, f"{group}."),
+        ]
+        lines.append("")
+    return "\n".join(lines).rstrip()

@@ -8,13 +8,16 @@ The deterministic policy of the run's newest checkpoint is traced into a list of
                env's physical units: rad/s of the joints or wheels). Run it with onnxruntime.
   format=npz   `policy.npz` (every constant) and `program.json` (the operations), run by
                `mjxrl.numpy_policy.NumpyPolicy(DIR/export)` with NumPy alone, on machines without jax.
-Both write `metadata.json` beside: env and its config, algorithm, training step, the input and output
-names and shapes, the observation's layout and the action scale. Each export is checked against the
+Both write `metadata.json` beside: env and its config, algorithm, the input and output names and
+shapes, the observation's layout, the action scale, and per format its files, training step and
+difference from JAX. Each export is checked against the
 JAX policy on random observations before the command returns (it fails above 1e-4).
 
-`mjxrl.load_policy(DIR)` returns the run's policy as a NumPy-in, NumPy-out callable (JAX inside).
+`mjxrl.runs.load_policy(DIR)` returns the run's policy as a NumPy-in, NumPy-out callable (JAX inside).
+An existing export of the other format is kept.
 """
 
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -22,9 +25,11 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 import numpy as np
+import onnx
+import onnxruntime as ort
+from onnx import TensorProto, helper, numpy_helper
 
-import envs  # noqa: F401  (quiet mujoco.mjx import, XLA flags)
-from mjxrl import config
+from mjxrl import cli, runs, runtime
 from mjxrl.numpy_policy import NumpyPolicy, run_op
 
 TRACE_BATCH = 7  # the batch size traced; shapes holding it become the symbolic batch "B"
@@ -33,7 +38,7 @@ BINARY = {"add", "sub", "mul", "div", "max", "min", "pow"}
 UNARY = {"neg", "tanh", "exp", "log", "sqrt", "rsqrt", "abs", "logistic"}
 
 
-class ExportError(config.ConfigError):
+class ExportError(cli.UsageError):
     """A policy that cannot be exported; the message is one line."""
 
 
@@ -160,9 +165,6 @@ def prune(program: dict, consts: dict) -> dict:
 
 
 def to_onnx(program: dict, consts: dict, act_dim: int):
-    import onnx
-    from onnx import TensorProto, helper, numpy_helper
-
     nodes, inits = [], [numpy_helper.from_array(v, k) for k, v in consts.items()]
     extra = [0]
 
@@ -253,18 +255,16 @@ def write(fn, env, fmt: str, out: Path) -> tuple[list[str], float, np.ndarray]:
     scale = np.asarray(getattr(env, "action_scale", np.ones(env.action_size)), np.float32)
     add_command(program, consts, scale)
     consts = prune(program, consts)
-    out.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(0)
     obs = (rng.standard_normal((64, env.observation_size)) * 2.0).astype(np.float32)
     reference = np.asarray(jax.jit(fn)(jnp.asarray(obs)))
+    out.mkdir(parents=True, exist_ok=True)
     if fmt == "npz":
         np.savez(out / "policy.npz", **consts)
         (out / "program.json").write_text(json.dumps(program, indent=1) + "\n")
         exported = NumpyPolicy(out)(obs)
         files = ["policy.npz", "program.json"]
     else:
-        import onnxruntime as ort
-
         model = to_onnx(program, consts, env.action_size)
         (out / "policy.onnx").write_bytes(model.SerializeToString())
         session = ort.InferenceSession(str(out / "policy.onnx"), providers=["CPUExecutionProvider"])
@@ -276,86 +276,67 @@ def write(fn, env, fmt: str, out: Path) -> tuple[list[str], float, np.ndarray]:
     return files, error, scale
 
 
-def export(run_dir: Path, fmt: str, seed_index: int = 0) -> dict:
-    from mjxrl.evaluate import load_run
+@dataclasses.dataclass(frozen=True)
+class ExportArgs:
+    run: Path = cli.required("DIR")  # a run directory written by python -m mjxrl.train
+    format: str = "onnx"  # onnx | npz
+    seed_index: int = 0  # which seed of a seeds=K run
 
+    def __post_init__(self):
+        if self.format not in ("onnx", "npz"):
+            raise ValueError(f"format must be onnx or npz, got {self.format!r}")
+
+
+def export(run_dir: Path, fmt: str, seed_index: int = 0) -> dict:
+    """Export the run's policy as `fmt` into DIR/export/; returns `metadata.json`'s entry of this format.
+
+    `metadata.json` keeps one entry per exported format (exporting ONNX after npz keeps npz's)."""
     if fmt not in ("onnx", "npz"):
-        raise config.ConfigError(f"format must be onnx or npz, got {fmt!r}")
-    cfg, env, learner, state, step = load_run(Path(run_dir), seed_index)
+        raise cli.UsageError(f"format must be onnx or npz, got {fmt!r}")
+    run = runs.load(Path(run_dir), seed_index)
+    env, cfg = run.env, run.cfg
 
     def fn(obs):
-        return learner.policy(state, obs)
+        return run.learner.policy(run.state, obs)
 
-    out = Path(run_dir) / "export"
+    out = runs.RunDir(run_dir).export
     files, error, scale = write(fn, env, fmt, out)
-    meta = {
-        "format": fmt,
-        "files": files,
-        "env": cfg.env_name,
-        "env_config": cfg.to_dict()["env"],
-        "algo": cfg.algo_name,
-        "env_steps": int(step),
-        "seed_index": seed_index,
-        "inputs": {"obs": {"dtype": "float32", "shape": ["batch", env.observation_size]}},
-        "outputs": {
-            "action": {"dtype": "float32", "shape": ["batch", env.action_size], "range": [-1.0, 1.0]},
-            "command": {"dtype": "float32", "shape": ["batch", env.action_size], "is": "action x action_scale"},
-        },
-        "action_scale": scale.tolist(),
-        "observation_layout": _observation_layout(env),
-        "config": cfg.to_dict(),
-        "max_abs_difference_vs_jax": error,
-    }
-    (out / "metadata.json").write_text(json.dumps(meta, indent=2) + "\n")
-    return meta
+    meta_path = out / "metadata.json"
+    meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
+    meta.update(
+        {
+            "env": cfg.env_name,
+            "env_config": cfg.to_dict()["env"],
+            "algo": cfg.algo_name,
+            "inputs": {"obs": {"dtype": "float32", "shape": ["batch", env.observation_size]}},
+            "outputs": {
+                "action": {"dtype": "float32", "shape": ["batch", env.action_size], "range": [-1.0, 1.0]},
+                "command": {"dtype": "float32", "shape": ["batch", env.action_size], "is": "action x action_scale"},
+            },
+            "action_scale": scale.tolist(),
+            "observation_layout": _observation_layout(env),
+            "config": cfg.to_dict(),
+        }
+    )
+    entry = {"files": files, "env_steps": run.env_steps, "seed_index": seed_index, "max_abs_difference_vs_jax": error}
+    meta.setdefault("formats", {})[fmt] = entry
+    meta_path.write_text(json.dumps(meta, indent=2) + "\n")
+    return {**meta, **entry, "format": fmt}
 
 
-def load_policy(run_dir: str | Path, seed_index: int = 0):
-    """The run's deterministic policy (newest checkpoint): `policy(obs [B, obs_dim]) -> action [B, act_dim]`, NumPy."""
-    from mjxrl.evaluate import load_run
-
-    _, env, learner, state, _ = load_run(Path(run_dir), seed_index)
-    act = jax.jit(lambda obs: learner.policy(state, obs))
-
-    def policy(obs: np.ndarray) -> np.ndarray:
-        obs = np.asarray(obs, np.float32)
-        if obs.ndim != 2 or obs.shape[1] != env.observation_size:
-            raise ValueError(f"observations must be [B, {env.observation_size}], got {list(obs.shape)}")
-        return np.asarray(act(jnp.asarray(obs)))
-
-    return policy
+def _main(argv: list[str]) -> int:
+    runtime.configure()
+    args, _ = cli.parse(ExportArgs, argv)
+    meta = export(args.run, args.format, args.seed_index)
+    print(
+        f"exported {meta['algo']} on {meta['env']} ({meta['env_steps']:,} steps) as {meta['format']} -> "
+        f"{runs.RunDir(args.run).export} (max difference from the JAX policy {meta['max_abs_difference_vs_jax']:.1e})"
+    )
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if any(a in ("-h", "--help") for a in argv):
-        print(__doc__.strip())
-        return 0
-    args = {"run": None, "format": "onnx", "seed_index": "0"}
-    try:
-        for item in argv:
-            key, eq, value = item.partition("=")
-            if not eq or key not in args:
-                raise config.ConfigError(f"unknown argument '{item}'; allowed: run=DIR, format=onnx|npz, seed_index=N")
-            args[key] = value
-        if args["run"] is None:
-            raise config.ConfigError("run=DIR is required (a directory written by python -m mjxrl.train)")
-        try:
-            seed_index = int(args["seed_index"])
-        except ValueError:
-            raise config.ConfigError(f"seed_index must be an integer, got {args['seed_index']!r}") from None
-        if args["format"] not in ("onnx", "npz"):
-            raise config.ConfigError(f"format must be onnx or npz, got {args['format']!r}")
-        meta = export(Path(args["run"]), args["format"], seed_index)
-    except config.ConfigError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    where = Path(args["run"]) / "export"
-    print(
-        f"exported {meta['algo']} on {meta['env']} ({meta['env_steps']:,} steps) as {meta['format']} -> {where} "
-        f"(max difference from the JAX policy {meta['max_abs_difference_vs_jax']:.1e})"
-    )
-    return 0
+    return cli.main(_main, lambda: cli.help_text(__doc__, ExportArgs), argv)
 
 
 if __name__ == "__main__":

@@ -13,13 +13,6 @@ each with its own start, goal and hidden obstacles, go in lockstep through one c
 call and one compiled primitive call per step. A run ends at the goal cell (success), in collision
 (a pose inside an occupied cell), stuck (no valid primitive) or after `max_primitives`.
 
-Keys: map=FILE (required; ASCII or ROS, see `mjxrl.planning.maps`), variant=no_payload (a name in
-the primitive library, or a policy bundle directory), n=1, start=r,c goal=r,c (default: the map's S
-and G, else random free cells per run), obstacles=2, sensing=1.25 (m; a long primitive reaches
-1 m), max_primitives=40, seed=0,
-out=DIR (default outputs/navigate), plot=false (a top-down PNG of run 0), video=false (a GIF of
-run 0 rendered with MuJoCo; needs an OpenGL backend, MUJOCO_GL=egl), grid.KEY=VALUE (`GridConfig`).
-
 Writes `DIR/navigation.json`: success_rate, mean time_to_goal_s (primitives x the primitive's
 duration), final_error_m (distance to the goal cell's centre), replans, replan_latency_ms (the
 batched warm-started planner call), and per run the cells, primitives and outcome.
@@ -35,75 +28,48 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-import envs  # noqa: F401  (quiet mujoco.mjx import, XLA flags)
-from envs.omni.primitive import PRIMITIVE_INDEX
-from mjxrl import config, plan, policies, primitives
-from mjxrl.planning import grid_vi, maps
-
-KEYS = {
-    "map": None,
-    "variant": "no_payload",
-    "n": 1,
-    "start": None,
-    "goal": None,
-    "obstacles": 2,
-    "sensing": 1.25,
-    "max_primitives": 40,
-    "seed": 0,
-    "out": "outputs/navigate",
-    "plot": False,
-    "video": False,
-}
-# grid_vi's move order -> PRIMITIVES' index (the policy's one-hot)
-MOVE_TO_PRIMITIVE = np.array([PRIMITIVE_INDEX[name] for name in grid_vi.NAMES])
+from envs import episodes
+from envs.base import Camera, Marker
+from mjxrl import cli, plan, policies, primitives, runtime
+from planners import grid_vi, maps
 
 
-def parse_args(argv: list[str]) -> tuple[dict, grid_vi.GridConfig]:
-    args, grid = dict(KEYS), []
-    for item in argv:
-        key, eq, value = item.partition("=")
-        if key.startswith("grid.") and eq:
-            grid.append(item)
-            continue
-        if not eq or key not in KEYS:
-            allowed = ", ".join([k + "=..." for k in KEYS] + ["grid.KEY=..."])
-            raise config.ConfigError(f"unknown argument '{item}'; allowed: {allowed}")
-        if key in ("start", "goal"):
-            args[key] = plan._cell(value, key)
-        elif key in ("n", "obstacles", "max_primitives", "seed"):
-            try:
-                args[key] = int(value)
-            except ValueError:
-                raise config.ConfigError(f"{key} must be an integer, got {value!r}") from None
-        elif key == "sensing":
-            try:
-                args[key] = float(value)
-            except ValueError:
-                raise config.ConfigError(f"sensing must be a number of metres, got {value!r}") from None
-        elif key in ("plot", "video"):
-            if value not in ("true", "false"):
-                raise config.ConfigError(f"{key} must be true or false, got {value!r}")
-            args[key] = value == "true"
-        else:
-            args[key] = value
-    if args["map"] is None:
-        raise config.ConfigError("map=FILE is required (an ASCII .txt map or a ROS map_server .yaml)")
-    if args["n"] < 1 or args["obstacles"] < 0 or args["max_primitives"] < 1 or args["sensing"] < 0:
-        raise config.ConfigError("n and max_primitives must be >= 1, obstacles and sensing >= 0")
-    _, cfg = plan.parse_grid_args(["map=-", *grid])
-    return args, cfg
+@dataclasses.dataclass(frozen=True)
+class NavigateArgs:
+    map: Path = cli.required("FILE")  # an ASCII .txt map or a ROS map_server .yaml (see planners/maps.py)
+    variant: str = "no_payload"  # a name in the primitive library, or a policy bundle directory
+    n: int = 1  # runs, in lockstep
+    start: str | None = None  # r,c; default: the map's S mark, else a random free cell per run
+    goal: str | None = None  # r,c; default: the map's G mark, else a random free cell per run
+    obstacles: int = 2  # hidden one-cell obstacles per run, on its first planned path
+    sensing: float = 1.25  # m: hidden obstacles this close are revealed before a primitive (a long one reaches 1 m)
+    max_primitives: int = 40
+    seed: int = 0
+    out: Path = Path("outputs/navigate")  # navigation.json (and the plot and video) go here
+    plot: bool = False  # a top-down PNG of run 0
+    video: bool = False  # a GIF of run 0 rendered with MuJoCo (needs MUJOCO_GL=egl)
+
+    def __post_init__(self):
+        if self.n < 1 or self.max_primitives < 1:
+            raise ValueError("n and max_primitives must be >= 1")
+        if self.obstacles < 0 or self.sensing < 0:
+            raise ValueError("obstacles and sensing must be >= 0")
+        for key in ("start", "goal"):
+            if getattr(self, key) is not None:
+                plan.parse_cell(getattr(self, key), key)
 
 
-def _endpoints(m: maps.Map, args: dict, rng: np.random.Generator, n: int):
+def _endpoints(m: maps.Map, args: NavigateArgs, rng: np.random.Generator, n: int):
     free = np.argwhere(~m.occupied)
     h, w = m.occupied.shape
     out = []
     for key, mark in (("start", "S"), ("goal", "G")):
-        fixed = args[key] if args[key] is not None else m.marks.get(mark)
+        given = getattr(args, key)
+        fixed = plan.parse_cell(given, key) if given is not None else m.marks.get(mark)
         if fixed is not None:
             r, c = fixed
             if not (0 <= r < h and 0 <= c < w) or m.occupied[r, c]:
-                raise config.ConfigError(f"{key} {r},{c} is outside the {h} x {w} map or occupied")
+                raise cli.UsageError(f"{key} {r},{c} is outside the {h} x {w} map or occupied")
             out.append(np.tile(np.array(fixed), (n, 1)))
         else:
             out.append(free[rng.integers(len(free), size=n)])
@@ -127,19 +93,13 @@ def place_obstacles(occupied, policy, start, goal, count, rng, cfg) -> np.ndarra
 def make_executor(env, act):
     """Jitted: (primitive [B], pose [B, 3], goal [B, 3]) -> (final pose [B, 3], poses per control step [B, T, 3])."""
 
-    def one(primitive, pose, goal):
-        state = env.reset_to(primitive, jax.random.PRNGKey(0), start=pose, goal=goal)
-        return state
-
     def run(primitive, pose, goal):
-        state = jax.vmap(one)(primitive, pose, goal)
-
-        def body(state, _):
-            state = jax.vmap(env.step)(state, act(state.obs))
-            return state, state.pipeline_state.qpos[:, :3]
-
-        state, poses = jax.lax.scan(body, state, None, length=env.episode_length)
-        return state.pipeline_state.qpos[:, :3], jnp.swapaxes(poses, 0, 1)
+        problems = {"primitive": primitive, "start": pose, "goal": goal}
+        keys = jax.random.split(jax.random.PRNGKey(0), primitive.shape[0])
+        state = jax.vmap(env.reset_to)(problems, keys)
+        trace = lambda s: s.pipeline_state.qpos[:, :3]  # noqa: E731
+        _, poses = episodes.run(env, lambda obs, _: act(obs), state, keys[0], env.episode_length, trace)
+        return poses[:, -1], poses
 
     return jax.jit(run)
 
@@ -151,7 +111,7 @@ def navigate(m: maps.Map, act, env, starts, goals, hidden, cfg, sensing, max_pri
     known = np.repeat(m.occupied[None], n, 0)
     truth = known | hidden
     execute = make_executor(env, act)
-    solve = jax.jit(lambda o, g, v: grid_vi.solve_batch.__wrapped__(o, g, cfg, v))
+    solve = jax.jit(lambda o, g, v: grid_vi.solve_batch(o, g, cfg, v))
     goals_j = jnp.asarray(goals, jnp.int32)
     values = jnp.zeros((n, h, w), jnp.float32)
     tick = time.perf_counter()
@@ -192,8 +152,9 @@ def navigate(m: maps.Map, act, env, starts, goals, hidden, cfg, sensing, max_pri
         dest = cell + step * length[:, None]
         dest = np.clip(dest, 0, [h - 1, w - 1])
         target = np.concatenate([centers(dest), np.zeros((n, 1))], 1)
+        # a move's index is its primitive's: grid_vi.MOVES follows robots.omni.PRIMITIVES
         final, poses = execute(
-            jnp.asarray(MOVE_TO_PRIMITIVE[moves]), jnp.asarray(pose, jnp.float32), jnp.asarray(target, jnp.float32)
+            jnp.asarray(moves, jnp.int32), jnp.asarray(pose, jnp.float32), jnp.asarray(target, jnp.float32)
         )
         final, poses = np.asarray(final), np.asarray(poses)
         for i in np.nonzero(live)[0]:
@@ -201,8 +162,11 @@ def navigate(m: maps.Map, act, env, starts, goals, hidden, cfg, sensing, max_pri
             inside = [(0 <= r < h and 0 <= c < w) for r, c in trail]
             record[i]["primitives"].append(grid_vi.NAMES[moves[i]])
             record[i]["poses"] += poses[i].tolist()
-            if not all(inside) or any(truth[i][r, c] for r, c in trail):
+            hit = [not ok or truth[i][rc] for ok, rc in zip(inside, trail, strict=True)]
+            if any(hit):
                 status[i] = "collision"
+                # where it hit: the pose of the first control step in an occupied cell
+                record[i]["collision_at"] = len(record[i]["poses"]) - len(trail) + hit.index(True)
                 continue
             pose[i] = final[i]
             cell[i] = trail[-1]
@@ -254,9 +218,22 @@ def plot(m: maps.Map, run: dict, path: Path) -> None:
         x, y = maps.cell_center(m, (r, c))
         ax.add_patch(plt.Rectangle((x - m.cell / 2, y - m.cell / 2), m.cell, m.cell, color="tab:red", alpha=0.7))
     poses = np.array(run["poses"])
-    ax.plot(poses[:, 0], poses[:, 1], "-", color="tab:blue", lw=1.5, label="base")
+    hit = run.get("collision_at")
+    driven = poses if hit is None else poses[: hit + 1]
+    ax.plot(driven[:, 0], driven[:, 1], "-", color="tab:blue", lw=1.5, label="base")
     ends = np.array([maps.cell_center(m, tuple(c)) for c in run["cells"]])
     ax.plot(ends[:, 0], ends[:, 1], "x", color="goldenrod", ms=8, mew=2, label="after each primitive")
+    last = driven[-1]
+    ending = {"success": "reached the goal", "collision": "collision here", "stuck": "stuck: no valid primitive"}
+    ax.plot(
+        last[0],
+        last[1],
+        "X",
+        color="black" if hit is None else "tab:red",
+        ms=12,
+        mew=1.5,
+        label=f"end: {ending.get(run['outcome'], 'out of primitives')}",
+    )
     sx, sy = maps.cell_center(m, tuple(run["start"]))
     gx, gy = maps.cell_center(m, tuple(run["goal"]))
     ax.plot(sx, sy, "o", color="tab:green", ms=10, label="start")
@@ -281,78 +258,70 @@ def plot(m: maps.Map, run: dict, path: Path) -> None:
 def video(m: maps.Map, env, run: dict, path: Path, fps: int = 10) -> None:
     """A GIF of one run rendered with MuJoCo: the base, the map's walls (grey), the obstacles the map does
     not show (red, drawn from the start though the robot only learns of them on the way), the goal (green)."""
-    import mujoco
-
-    from envs.omni import MODEL_PATH
     from mjxrl import video as media
 
-    spec = mujoco.MjSpec.from_file(str(MODEL_PATH))
     h, w = m.occupied.shape
     hidden = {tuple(c) for c in run["hidden"]}
     blocks = m.occupied.copy()
     for r, c in hidden:
         blocks[r, c] = True
+    markers = []
     for r, c in np.argwhere(blocks):
         x, y = maps.cell_center(m, (r, c))
-        rgba = [0.85, 0.15, 0.1, 1] if (r, c) in hidden else [0.45, 0.45, 0.5, 1]
-        media._marker(spec.worldbody, "box", rgba, group=0, size=[m.cell / 2, m.cell / 2, 0.15], pos=[x, y, 0.15])
+        rgba = (0.85, 0.15, 0.1, 1) if (r, c) in hidden else (0.45, 0.45, 0.5, 1)
+        markers.append(Marker("box", (m.cell / 2, m.cell / 2, 0.15), rgba, (x, y, 0.15)))
     gx, gy = maps.cell_center(m, tuple(run["goal"]))
-    media._marker(spec.worldbody, "cylinder", [0.1, 0.7, 0.2, 1], group=0, size=[0.1, 0.002, 0], pos=[gx, gy, 0.002])
-    model = spec.compile()
-    media.hide_payload(model, env)
-    cam = mujoco.MjvCamera()
-    cam.lookat[:] = [m.origin[0] + w * m.cell / 2, m.origin[1] + h * m.cell / 2, 0]
-    cam.distance = 1.2 * max(w, h) * m.cell
-    cam.elevation, cam.azimuth = -60, 90
+    markers.append(Marker("cylinder", (0.1, 0.002, 0.0), (0.1, 0.7, 0.2, 1), (gx, gy, 0.002)))
+    center = (m.origin[0] + w * m.cell / 2, m.origin[1] + h * m.cell / 2, 0.0)
+    camera = Camera(lookat=center, distance=1.2 * max(w, h) * m.cell, azimuth=90.0, elevation=-60.0)
     poses = np.array(run["poses"])
+    if run.get("collision_at") is not None:
+        poses = poses[: run["collision_at"] + 1]
     summary = f"{run['outcome']} ({len(run['primitives'])} primitives, {run['replans']} replans)"
     captions = [f"t = {k * env.dt:5.1f} s   {summary}" for k in range(len(poses))]
-    media.write_gif(model, poses, cam, captions, path, fps=fps, fill=(0, 0, 0))
+    media.write_gif(env.render_model(), poses, camera, captions, path, markers, fps=fps, fill=(0, 0, 0))
 
 
-def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if any(a in ("-h", "--help") for a in argv):
-        print(__doc__.strip())
-        return 0
+def _main(argv: list[str]) -> int:
+    runtime.configure()
+    args, sections = cli.parse(NavigateArgs, argv, {"grid": grid_vi.GridConfig()})
+    cfg = sections["grid"]
     try:
-        args, cfg = parse_args(argv)
-        m = maps.load(args["map"])
-        if Path(args["variant"]).is_dir():
-            bundle = policies.load(Path(args["variant"]))
-            env, act, source = bundle.env, bundle.act, args["variant"]
-        else:
-            lib = primitives.load(args["variant"])
-            env, act, source = lib.env, lib.act, f"library variant {args['variant']}"
-        rng = np.random.default_rng(args["seed"])
-        starts, goals = _endpoints(m, args, rng, args["n"])
-    except (config.ConfigError, maps.MapError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
-    n = args["n"]
+        m = maps.load(args.map)
+    except maps.MapError as e:
+        raise cli.UsageError(str(e)) from None
+    if Path(args.variant).is_dir():
+        bundle = policies.load(Path(args.variant))
+        env, act, source = bundle.env, bundle.act, args.variant
+    else:
+        lib = primitives.load(args.variant)
+        env, act, source = lib.env, lib.act, f"library variant {args.variant}"
+    rng = np.random.default_rng(args.seed)
+    n = args.n
+    starts, goals = _endpoints(m, args, rng, n)
     first = grid_vi.solve_batch(jnp.asarray(np.repeat(m.occupied[None], n, 0)), jnp.asarray(goals, jnp.int32), cfg)
     hidden = np.stack(
         [
-            place_obstacles(m.occupied, np.asarray(first.policy[i]), starts[i], goals[i], args["obstacles"], rng, cfg)
+            place_obstacles(m.occupied, np.asarray(first.policy[i]), starts[i], goals[i], args.obstacles, rng, cfg)
             for i in range(n)
         ]
     )
     tick = time.perf_counter()
-    result = navigate(m, act, env, starts, goals, hidden, cfg, args["sensing"], args["max_primitives"])
+    result = navigate(m, act, env, starts, goals, hidden, cfg, args.sensing, args.max_primitives)
     result.update(
         seconds=round(time.perf_counter() - tick, 2),
-        map=str(args["map"]),
+        map=str(args.map),
         policy=source,
-        sensing_m=args["sensing"],
-        obstacles_per_run=args["obstacles"],
+        sensing_m=args.sensing,
+        obstacles_per_run=args.obstacles,
         grid=dataclasses.asdict(cfg),
     )
-    out = Path(args["out"])
+    out = args.out
     out.mkdir(parents=True, exist_ok=True)
-    if args["plot"]:
+    if args.plot:
         plot(m, result["per_run"][0], out / "navigation.png")
         result["plot"] = str(out / "navigation.png")
-    if args["video"]:
+    if args.video:
         video(m, env, result["per_run"][0], out / "navigation.gif")
         result["video"] = str(out / "navigation.gif")
     (out / "navigation.json").write_text(json.dumps(result) + "\n")
@@ -365,6 +334,10 @@ def main(argv: list[str] | None = None) -> int:
     summary = {k: v for k, v in result.items() if k != "per_run"}
     print(json.dumps(summary))
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return cli.main(_main, lambda: cli.help_text(__doc__, NavigateArgs, {"grid": grid_vi.GridConfig()}), argv)
 
 
 if __name__ == "__main__":

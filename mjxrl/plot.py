@@ -1,22 +1,44 @@
-"""Learning curves: `python -m mjxrl.plot DIR [DIR ...] [out=FILE] [labels=a,b,...]`.
+"""Learning curves: `python -m mjxrl.plot runs=DIR[,DIR...] [out=FILE] [labels=a,b,...]`.
 
 Each run directory's `metrics.csv` (one row a training chunk) gives the mean return and success rate
 of the episodes that ended in the chunk, against environment steps and against wall time (setup
 and compilation included). A run trained with `seeds=K` has the mean over its seeds as the line and
 the mean plus/minus one standard deviation over them as the band, like the thesis' Figures 5.1-5.6.
-Several directories are compared on one figure (default `learning_curves.png` in the current
-directory); `python -m mjxrl.train` draws each run's own into `DIR/learning_curves.png`.
+Several directories are compared on one figure, by default `outputs/plots/<run names>.png`; one
+directory's figure goes to `DIR/learning_curves.png` (which `python -m mjxrl.train` draws at the end
+of every run). A chunk in which no episode ended has no value: the curve shows a gap there.
+
+    python -m mjxrl.plot runs=outputs/sac,outputs/td3 labels=SAC,TD3
 """
 
 import csv
+import dataclasses
 import sys
 from pathlib import Path
 
+import matplotlib
 import numpy as np
 
+from mjxrl import cli
 
-class PlotError(ValueError):
-    """Input the plot cannot use; the message is one line."""
+matplotlib.use("Agg")  # files only; no display is needed or opened
+
+import matplotlib.pyplot as plt  # noqa: E402
+
+PlotError = cli.UsageError  # input the plot cannot use; the message is one line
+
+
+@dataclasses.dataclass(frozen=True)
+class PlotArgs:
+    runs: tuple[str, ...] = cli.required("DIR[,DIR...]")  # run directories written by python -m mjxrl.train
+    out: Path | None = None  # the PNG (default: DIR/learning_curves.png for one run, else outputs/plots/...)
+    labels: tuple[str, ...] = ()  # one per run (default: the directories' names)
+
+    def __post_init__(self):
+        if not self.runs:
+            raise ValueError("runs=DIR[,DIR...] names at least one run directory")
+        if self.labels and len(self.labels) != len(self.runs):
+            raise ValueError(f"labels names {len(self.labels)} runs, runs names {len(self.runs)}")
 
 
 def read_metrics(run_dir: Path) -> dict[str, np.ndarray]:
@@ -31,11 +53,6 @@ def read_metrics(run_dir: Path) -> dict[str, np.ndarray]:
 
 
 def learning_curves(run_dirs: list[Path], out: Path, labels: list[str] | None = None) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     labels = labels or [Path(d).name for d in run_dirs]
     fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharey="row")
     for run_dir, label in zip(run_dirs, labels, strict=True):
@@ -63,33 +80,22 @@ def learning_curves(run_dirs: list[Path], out: Path, labels: list[str] | None = 
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if not argv or any(a in ("-h", "--help") for a in argv):
-        print(__doc__.strip())
-        return 0 if argv else 2
-    dirs, out, labels = [], Path("learning_curves.png"), None
-    try:
-        for item in argv:
-            key, eq, value = item.partition("=")
-            if eq and key == "out":
-                out = Path(value)
-            elif eq and key == "labels":
-                labels = value.split(",")
-            elif eq:
-                raise PlotError(f"unknown argument '{item}'; allowed: run directories, out=FILE, labels=a,b")
-            else:
-                dirs.append(Path(item))
-        if not dirs:
-            raise PlotError("name at least one run directory")
-        if labels is not None and len(labels) != len(dirs):
-            raise PlotError(f"labels names {len(labels)} runs, {len(dirs)} directories given")
-        path = learning_curves(dirs, out, labels)
-    except PlotError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
+def default_out(run_dirs: list[Path]) -> Path:
+    if len(run_dirs) == 1:
+        return Path(run_dirs[0]) / "learning_curves.png"
+    return Path("outputs") / "plots" / ("_vs_".join(Path(d).name for d in run_dirs)[:120] + ".png")
+
+
+def _main(argv: list[str]) -> int:
+    args, _ = cli.parse(PlotArgs, argv)
+    dirs = [Path(d) for d in args.runs]
+    path = learning_curves(dirs, args.out or default_out(dirs), list(args.labels) or None)
     print(f"wrote {path}")
     return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    return cli.main(_main, lambda: cli.help_text(__doc__, PlotArgs), argv)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 import yaml
 
-from mjxrl import config
+from mjxrl import cli, config, runs
 
 
 class Policy(NamedTuple):
@@ -40,25 +40,17 @@ def _used_leaves(policy, state, obs) -> list[int]:
     return [i for i, v in enumerate(jaxpr.invars[: len(leaves)]) if id(v) in used]
 
 
-def _template(cfg: config.Config, learner):
-    from mjxrl.train import _Program
-
-    program = _Program(learner, 1)
-    return jax.eval_shape(program.init, program.keys(cfg.run.seed))
-
-
 def save(run_dir: Path, out_dir: Path, seed_index: int = 0) -> Path:
     """Write the policy bundle of the run in `run_dir` (one seed of it) to `out_dir`."""
-    from mjxrl.evaluate import load_run
-
-    cfg, env, learner, state, step = load_run(Path(run_dir), seed_index)
+    run = runs.load(Path(run_dir), seed_index)
+    cfg, env, learner, state, step = run
     obs = jnp.zeros((1, env.observation_size), jnp.float32)
     used = _used_leaves(learner.policy, state, obs)
     leaves = jax.device_get(jax.tree.leaves(state))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     np.savez(out_dir / "policy.npz", **{f"leaf_{i:05d}": np.asarray(leaves[i]) for i in used})
-    saved = yaml.safe_load((Path(run_dir) / "config.yaml").read_text())
+    saved = yaml.safe_load(runs.RunDir(run_dir).config.read_text())
     saved["seeds"] = 1
     saved["seed"] = saved.get("seed", 0) + seed_index
     (out_dir / "config.yaml").write_text(yaml.safe_dump(saved, sort_keys=False))
@@ -77,15 +69,13 @@ def save(run_dir: Path, out_dir: Path, seed_index: int = 0) -> Path:
 
 def load(bundle: Path) -> Policy:
     """The policy of a bundle written by `save`; ConfigError (one line) when it is not one."""
-    from mjxrl.train import build
-
     bundle = Path(bundle)
     for name in ("config.yaml", "policy.npz", "meta.json"):
         if not (bundle / name).is_file():
-            raise config.ConfigError(f"{bundle} is not a policy bundle: {name} is missing")
+            raise cli.UsageError(f"{bundle} is not a policy bundle: {name} is missing")
     cfg = config.from_saved(yaml.safe_load((bundle / "config.yaml").read_text()), bundle)
-    env, learner = build(cfg)
-    template = _template(cfg, learner)
+    env, learner = runs.build(cfg)
+    template = runs.Program(learner, 1).template(cfg.run.seed)
     leaves, treedef = jax.tree.flatten(template)
     with np.load(bundle / "policy.npz", allow_pickle=False) as saved:
         values = dict(saved)
@@ -93,7 +83,7 @@ def load(bundle: Path) -> Policy:
     for i, leaf in enumerate(leaves):
         value = values.get(f"leaf_{i:05d}")
         if value is not None and value.shape != leaf.shape:
-            raise config.ConfigError(f"{bundle}: leaf {i} has shape {value.shape}, the agent needs {leaf.shape}")
+            raise cli.UsageError(f"{bundle}: leaf {i} has shape {value.shape}, the agent needs {leaf.shape}")
         filled.append(jnp.asarray(value) if value is not None else jnp.zeros(leaf.shape, leaf.dtype))
     state = jax.tree.unflatten(treedef, filled)
     meta = json.loads((bundle / "meta.json").read_text())

@@ -9,12 +9,15 @@ from pathlib import Path
 
 import yaml
 
+from mjxrl.runs import RunDir
+
 KEY_ALGO = ("total_steps", "num_envs", "batch_size", "learning_rate", "unroll_length", "discount")
 
 
 def write(run_dir: Path) -> Path:
     run_dir = Path(run_dir)
-    cfg = yaml.safe_load((run_dir / "config.yaml").read_text())
+    where = RunDir(run_dir)
+    cfg = yaml.safe_load(where.config.read_text())
     env, algo = cfg["env"], cfg["algo"]
     lines = [f"# {algo['name']} on {env['name']}", "", f"Run directory `{run_dir}`.", "", "## Config", ""]
     lines += ["| key | value |", "| --- | --- |"]
@@ -22,8 +25,8 @@ def write(run_dir: Path) -> Path:
     lines += [f"| algo.{k} | {algo[k]} |" for k in KEY_ALGO if k in algo]
     lines += [f"| env.{k} | {v} |" for k, v in env.items() if k != "name"]
     lines += ["", "Full config: `config.yaml`.", ""]
-    if (run_dir / "eval.json").is_file():
-        ev = json.loads((run_dir / "eval.json").read_text())
+    if where.train_eval.is_file():
+        ev = json.loads(where.train_eval.read_text())
         lines += [
             "## Final metrics",
             "",
@@ -38,14 +41,13 @@ def write(run_dir: Path) -> Path:
             success = f"{r['success_rate']:.3f}" if "success_rate" in r else "-"
             lines.append(f"| {name} | {r.get('episodes', '-')} | {success} | {r['mean_return']:.3f} |")
         lines.append("")
-    if (run_dir / "learning_curves.png").is_file():
+    if where.curves.is_file():
         lines += ["## Learning curves", "", "![learning curves](learning_curves.png)", ""]
-    videos = sorted(p.name for p in run_dir.glob("videos/*.gif"))
+    videos = sorted(p.name for p in where.videos.glob("*.gif"))
     if videos:
         lines += ["## Videos", ""] + [f"- [{v}](videos/{v})" for v in videos] + [""]
-    if (run_dir / "evaluation.md").is_file():
-        body = (run_dir / "evaluation.md").read_text().splitlines()
+    if where.evaluation_md.is_file():
+        body = where.evaluation_md.read_text().splitlines()
         lines += ["## Evaluation", ""] + [("#" + line if line.startswith("#") else line) for line in body] + [""]
-    path = run_dir / "report.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    where.report.write_text("\n".join(lines) + "\n")
+    return where.report

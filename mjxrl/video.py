@@ -1,10 +1,10 @@
 """Rollout videos with the MuJoCo renderer: GIFs of deterministic evaluation episodes.
 
 Rendering needs an OpenGL backend: `MUJOCO_GL=egl` (the GPU machine's EGL, or Mesa's on a CPU
-machine: Debian's `libegl1` and `libgl1-mesa-dri`) or `MUJOCO_GL=osmesa` (`libosmesa6`).
-The Panda's frames show its collision capsules, the target (green sphere of the success radius)
-and the episode's obstacles (red); the omni base's show the goal (green disc). Each frame carries
-a caption with the outcome and the path length.
+machine: Debian's `libegl1` and `libgl1-mesa-dri`) or `MUJOCO_GL=osmesa` (`libosmesa6`). What a
+frame shows comes from the env (`envs.base.Task`): its `render_model()`, the `markers(info)` of the
+episode (the Panda's target and obstacles, the omni base's goal), its `camera(info)` and, under the
+frame, its `caption(final metrics)`.
 """
 
 from pathlib import Path
@@ -13,58 +13,66 @@ import jax
 import mujoco
 import numpy as np
 
-RED, GREEN = [0.85, 0.2, 0.15, 0.8], [0.1, 0.75, 0.25, 0.6]
+from envs import episodes
+from envs.base import Camera, Marker
+
+GEOMS = {
+    "box": mujoco.mjtGeom.mjGEOM_BOX,
+    "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
+    "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
+    "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
+}
 
 
-def rollout(env, act, steps: int):
-    """Jitted: unbatched state -> (qpos, done, metrics) per step of `act(obs [1, D]) -> [1, A]` (compile once)."""
-
-    def body(state, _):
-        new = env.step(state, act(state.obs[None])[0])
-        return new, (new.pipeline_state.qpos, new.done, new.metrics)
-
-    return jax.jit(lambda s: jax.lax.scan(body, s, None, length=steps)[1])
-
-
-def record(run, state, steps: int):
-    """One episode of the compiled `rollout` from `state`: qpos per step (the start's first), metrics at its end."""
-    qpos, done, metrics = run(state)
-    done = np.asarray(done) > 0
-    end = int(np.argmax(done)) + 1 if done.any() else steps
-    qpos = np.concatenate([np.asarray(state.pipeline_state.qpos)[None], np.asarray(qpos)[:end]])
-    return qpos, {k: float(np.asarray(v)[end - 1]) for k, v in jax.device_get(metrics).items()}
-
-
-def _marker(world, kind: str, rgba, group: int = 3, **where) -> None:
-    geom = {
-        "box": mujoco.mjtGeom.mjGEOM_BOX,
-        "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
-        "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
-        "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
-    }[kind]
-    world.add_geom(type=geom, rgba=rgba, contype=0, conaffinity=0, group=group, **where)
-
-
-def hide_payload(model: mujoco.MjModel, env) -> None:
-    """Make the omni model's payload box invisible when the env carries none."""
-    if getattr(env.config, "payload_mass", None) is not None and env.config.payload_mass <= 0:
-        model.geom_rgba[model.geom("payload").id, 3] = 0.0
+def _draw(scene: mujoco.MjvScene, marker: Marker) -> None:
+    if scene.ngeom >= scene.maxgeom:
+        return
+    geom = scene.geoms[scene.ngeom]
+    rgba = np.asarray(marker.rgba, np.float32)
+    if marker.fromto is not None:
+        mujoco.mjv_initGeom(geom, GEOMS[marker.kind], np.zeros(3), np.zeros(3), np.eye(3).ravel(), rgba)
+        a, b = np.asarray(marker.fromto[:3], np.float64), np.asarray(marker.fromto[3:], np.float64)
+        mujoco.mjv_connector(geom, GEOMS[marker.kind], float(marker.size[0]), a, b)
+    else:
+        size = np.zeros(3)
+        size[: len(marker.size)] = marker.size
+        mujoco.mjv_initGeom(geom, GEOMS[marker.kind], size, np.asarray(marker.pos, np.float64), np.eye(3).ravel(), rgba)
+    scene.ngeom += 1
 
 
 def write_gif(
-    model, qpos, cam, captions, path: Path, size=(480, 360), fps: int = 10, option=None, fill=(255, 255, 255)
+    model: mujoco.MjModel,
+    qpos,
+    camera: Camera,
+    captions: list[str],
+    path: Path,
+    markers: list[Marker] = (),
+    size=(480, 360),
+    fps: int = 10,
+    fill=(255, 255, 255),
 ) -> Path:
-    """Render each configuration of `qpos` (a prefix of the model's qpos) with its caption into a GIF."""
+    """Render each configuration of `qpos` (a prefix of the model's qpos) with the `markers` and its caption."""
     from PIL import Image, ImageDraw
 
     data = mujoco.MjData(model)
     renderer = mujoco.Renderer(model, size[1], size[0])
+    cam = mujoco.MjvCamera()
+    cam.lookat[:], cam.distance, cam.azimuth, cam.elevation = (
+        camera.lookat,
+        camera.distance,
+        camera.azimuth,
+        camera.elevation,
+    )
+    option = mujoco.MjvOption()
+    option.geomgroup[:] = 1
     frames = []
     for q, text in zip(qpos, captions, strict=True):
         q = np.asarray(q)
         data.qpos[: q.shape[0]] = q
         mujoco.mj_forward(model, data)
         renderer.update_scene(data, cam, option)
+        for marker in markers:
+            _draw(renderer.scene, marker)
         image = Image.fromarray(renderer.render())
         ImageDraw.Draw(image).text((8, 8), text, fill=fill)
         frames.append(image)
@@ -75,67 +83,36 @@ def write_gif(
     return path
 
 
-def _scene(env, info):
-    """The env's model with the episode's markers added; (model, caption-maker)."""
-    spec = mujoco.MjSpec.from_file(str(_model_path(env)))
-    world = spec.worldbody
-    if "target" in info:  # the Panda
-        _marker(world, "sphere", GREEN, size=[env.config.distance_threshold, 0, 0], pos=np.asarray(info["target"]))
-        obstacles = info["obstacles"]
-        kinds = (
-            ("box", obstacles.boxes, lambda b: {"size": b[3:], "pos": b[:3]}),
-            ("sphere", obstacles.spheres, lambda s: {"size": [s[3], 0, 0], "pos": s[:3]}),
-            ("capsule", obstacles.capsules, lambda c: {"size": [c[6], 0, 0], "fromto": c[:6]}),
-        )
-        for kind, rows, where in kinds:
-            for row in np.asarray(rows):
-                if np.linalg.norm(row[:3]) < 5:  # padding rows sit far from the robot
-                    _marker(world, kind, RED, **where(row))
-    else:  # the omni base
-        g = np.asarray(info["goal"])
-        _marker(world, "cylinder", GREEN, group=0, size=[0.06, 0.002, 0], pos=[g[0], g[1], 0.002])
-    return spec.compile()
+def record(env, act, states):
+    """Run the batched `states` to their ends: (qpos per step [B][T_i + 1], final metrics [B] as floats)."""
+    length = env.episode_length
+
+    def run(states):
+        def trace(s):
+            return s.pipeline_state.qpos, s.done
+
+        return episodes.run(env, lambda obs, _: act(obs), states, jax.random.PRNGKey(0), length, trace)
+
+    final, (qpos, done) = jax.device_get(jax.jit(run)(states))
+    start = np.asarray(jax.device_get(states.pipeline_state.qpos))
+    paths, metrics = [], []
+    for i in range(start.shape[0]):
+        d = np.asarray(done[i]) > 0
+        end = int(np.argmax(d)) + 1 if d.any() else length
+        paths.append(np.concatenate([start[i][None], np.asarray(qpos[i])[:end]]))
+        metrics.append({k: float(np.asarray(v)[i]) for k, v in final.items()})
+    return paths, metrics
 
 
-def _model_path(env) -> Path:
-    from envs.omni import MODEL_PATH as OMNI
-    from envs.panda import MODEL_PATH as PANDA
-
-    return OMNI if hasattr(env, "primitive_names") else PANDA
-
-
-def caption(metrics: dict, env) -> str:
-    ok = "success" if metrics.get("success", 0) > 0 else "no success"
-    if "jd" in metrics:
-        return f"{ok}   path JD {metrics['jd']:.2f} rad, CD {metrics['cd']:.2f} m, {int(metrics['steps'])} steps"
-    angle = np.rad2deg(metrics["angle_err"])
-    return f"{ok}   distance error {metrics['dist_err'] * 100:.1f} cm, angle error {angle:.1f} deg"
-
-
-def render(env, info: dict, qpos: np.ndarray, text: str, path: Path, size=(480, 360), fps: int = 10) -> Path:
-    model = _scene(env, info)
-    hide_payload(model, env)
-    option = mujoco.MjvOption()
-    option.geomgroup[:] = 1
-    cam = mujoco.MjvCamera()
-    if "target" in info:
-        cam.lookat[:], cam.distance, cam.azimuth, cam.elevation = [0.3, 0.0, 0.45], 2.0, 140, -22
-    else:
-        g = np.asarray(info["goal"])
-        cam.lookat[:] = [g[0] / 2, g[1] / 2, 0.0]
-        cam.distance, cam.azimuth, cam.elevation = 2.2 + 0.6 * float(np.linalg.norm(g[:2])), 90, -55
-    captions = [f"step {k:3d}   {text}" for k in range(len(qpos))]
-    return write_gif(model, qpos, cam, captions, path, size, fps, option)
-
-
-def episodes(env, act, states, out_dir: Path, prefix: str = "episode") -> list[str]:
-    """Record and render each of the (unbatched) `states`; the GIF paths."""
-    paths, run = [], rollout(env, act, env.episode_length)
-    for i, state in enumerate(states):
-        qpos, metrics = record(run, state, env.episode_length)
-        paths.append(str(render(env, state.info, qpos, caption(metrics, env), Path(out_dir) / f"{prefix}_{i}.gif")))
-    return paths
-
-
-def batched_to_list(states, n: int):
-    return [jax.tree.map(lambda x, i=i: x[i], states) for i in range(n)]
+def episodes_gifs(env, act, states, out_dir: Path, prefix: str = "episode") -> list[str]:
+    """GIFs of the deterministic policy `act(obs [B, D]) -> [B, A]` from each of the batched `states`."""
+    model = env.render_model()
+    paths, finals = record(env, act, states)
+    out = []
+    for i, (qpos, final) in enumerate(zip(paths, finals, strict=True)):
+        info = jax.tree.map(lambda x, i=i: x[i], states.info)
+        text = env.caption(final)
+        captions = [f"step {k:3d}   {text}" for k in range(len(qpos))]
+        gif = write_gif(model, qpos, env.camera(info), captions, Path(out_dir) / f"{prefix}_{i}.gif", env.markers(info))
+        out.append(str(gif))
+    return out

@@ -3,8 +3,10 @@
 import jax
 import pytest
 
-import envs  # noqa: F401  (XLA flags, quiet mjx import)
-from envs.panda.reach import PandaReach, ReachConfig
+from mjxrl import runtime
+
+runtime.configure()  # the commands' settings: XLA CPU flags, full float32 matmuls
+from envs.panda.reach import PandaReach, ReachConfig  # noqa: E402
 
 
 @pytest.fixture(scope="session")
@@ -21,7 +23,7 @@ def reach_fns(reach_env):
 @pytest.fixture(scope="session")
 def tiny_omni_run(tmp_path_factory):
     """A PPO run on env=omni_primitive of 160 steps (two chunks), trained once per session."""
-    from mjxrl import config, train
+    from mjxrl import config, runs, train
 
     run_dir = tmp_path_factory.mktemp("omni_run")
     cfg = config.load(
@@ -37,6 +39,6 @@ def tiny_omni_run(tmp_path_factory):
             f"hydra.run.dir={run_dir}",
         ]
     )
-    env, learner = train.build(cfg)
+    env, learner = runs.build(cfg)
     train.run(cfg, env, learner)
     return run_dir

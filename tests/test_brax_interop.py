@@ -64,5 +64,5 @@ def test_our_agents_train_on_a_brax_env():
     learner = ppo.make(ppo.PPOConfig(total_steps=1_024, num_envs=16, unroll_length=16, num_chunks=2), env)
     state = jax.jit(learner.init)(jax.random.PRNGKey(0))
     state, metrics = jax.jit(learner.train, static_argnums=1)(state, learner.chunk_iterations)
-    assert np.isfinite(float(metrics["return"])) and float(metrics["episodes"]) > 0
+    assert np.isfinite(float(metrics["episode"]["return"])) and float(metrics["episodes"]) > 0
     assert learner.policy(state, jnp.zeros((3, 4))).shape == (3, 1)

@@ -6,9 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from envs.panda import MODEL_PATH
-from mjxrl.geometry import collision as C
-from mjxrl.geometry import panda
+from robots import collision as C
+from robots import panda
+from robots.panda import MODEL_PATH
 
 RNG = np.random.default_rng(7)
 

@@ -13,15 +13,15 @@ SCRIPT = textwrap.dedent(
     os.environ["XLA_FLAGS"] = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"
     import jax, jax.numpy as jnp, numpy as np
     import envs
-    from mjxrl import config, distributed, train
-    from mjxrl.planning import PlannerConfig, env_problems, solve
+    from mjxrl import config, distributed, runs, train
+    from planners.sampling import PlannerConfig, env_problems, solve
     assert jax.device_count() == 4, jax.devices()
 
     def chunk(overrides, n):
         cfg = config.load(overrides + [f"devices={n}"])
-        env, learner = train.build(cfg)
+        env, learner = runs.build(cfg)
         mesh = distributed.make_mesh(n) if n > 1 else None
-        program = train._Program(learner, 1, mesh, distributed.batch_sizes(cfg))
+        program = runs.Program(learner, 1, mesh, distributed.batch_sizes(cfg))
         state = program.place(jax.jit(program.init)(program.keys(0)))
         program.compile(state, 2)
         state, _ = program.train(state, 2)
@@ -43,7 +43,7 @@ SCRIPT = textwrap.dedent(
 
     # batched planning split over the devices: the same answers
     cfg = config.load(["env=panda"])
-    env, _ = train.build(cfg)
+    env, _ = runs.build(cfg)
     pc = PlannerConfig(nodes=128, max_iters=256, shortcut_tries=8, ik_seeds=16, ik_iters=16, goals=2)
     keys = jax.random.split(jax.random.PRNGKey(0), 8)
     problems = env_problems(env, keys, jax.random.split(jax.random.PRNGKey(1), 8), pc)

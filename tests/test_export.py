@@ -9,14 +9,13 @@ import numpy as np
 import onnxruntime as ort
 import pytest
 
-import mjxrl
-from mjxrl import config, export, train
+from mjxrl import config, export, runs
 from mjxrl.numpy_policy import NumpyPolicy
 
 
 def learner_state(overrides):
     cfg = config.load(overrides)
-    env, learner = train.build(cfg)
+    env, learner = runs.build(cfg)
     state = jax.jit(learner.init)(jax.random.PRNGKey(0))
     return env, learner, state
 
@@ -42,7 +41,8 @@ def test_onnx_and_numpy_agree_with_jax(overrides, tmp_path):
     session = ort.InferenceSession(str(tmp_path / "policy.onnx"), providers=["CPUExecutionProvider"])
     action, command = session.run(["action", "command"], {"obs": obs})
     np.testing.assert_allclose(action, want, atol=1e-5)
-    np.testing.assert_allclose(command, want * np.asarray(scale)[None], rtol=1e-5, atol=1e-5)
+    # the command is the action in physical units: the same agreement, scaled (up to 5.4 rad/s an action of 1)
+    np.testing.assert_allclose(command, want * np.asarray(scale)[None], rtol=1e-5, atol=1e-5 * float(np.max(scale)))
     numpy_policy = NumpyPolicy(tmp_path)
     np.testing.assert_allclose(numpy_policy(obs), want, atol=1e-5)
     np.testing.assert_allclose(numpy_policy(obs[:1]), want[:1], atol=1e-5)  # any batch size
@@ -55,10 +55,15 @@ def test_export_cli_and_load_policy(tiny_omni_run, capsys):
     assert export.main([f"run={trained_run}", "format=npz"]) == 0
     out = Path(trained_run) / "export"
     meta = json.loads((out / "metadata.json").read_text())
-    assert meta["env"] == "omni_primitive" and meta["algo"] == "ppo" and meta["env_steps"] == 160
+    assert meta["env"] == "omni_primitive" and meta["algo"] == "ppo"
     assert meta["inputs"]["obs"]["shape"] == ["batch", 18] and meta["outputs"]["action"]["shape"] == ["batch", 3]
-    assert meta["max_abs_difference_vs_jax"] <= 1e-5 and "goal" in meta["observation_layout"]
-    policy = mjxrl.load_policy(trained_run)
+    assert "goal" in meta["observation_layout"]
+    # one entry per format: the second export keeps the first's
+    assert set(meta["formats"]) == {"onnx", "npz"}
+    assert (out / "policy.onnx").is_file() and (out / "policy.npz").is_file()
+    for entry in meta["formats"].values():
+        assert entry["env_steps"] == 160 and entry["max_abs_difference_vs_jax"] <= 1e-5
+    policy = runs.load_policy(trained_run)
     obs = np.random.default_rng(2).standard_normal((16, 18)).astype(np.float32)
     want = policy(obs)
     assert isinstance(want, np.ndarray) and want.shape == (16, 3)
@@ -70,7 +75,7 @@ def test_export_cli_and_load_policy(tiny_omni_run, capsys):
         ([f"run={trained_run}", "format=tflite"], "format must be onnx or npz"),
         (["format=onnx"], "run=DIR is required"),
         ([f"run={trained_run / 'nothing'}"], "no config.yaml"),
-        ([f"run={trained_run}", "colour=red"], "unknown argument"),
+        ([f"run={trained_run}", "colour=red"], "unknown key 'colour'"),
     ]:
         assert export.main(argv) == 2
         err = capsys.readouterr().err.strip()

@@ -11,7 +11,7 @@ import pytest
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import shortest_path
 
-from mjxrl.planning import grid_vi, maps
+from planners import grid_vi, maps
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 import numpy_grid_vi as ref  # noqa: E402
@@ -184,7 +184,7 @@ def test_grid_cli(tmp_path):
         (("map=envs/omni/maps/lab.txt", "start=0,99", "goal=8,0"), "outside"),
         (("map=nowhere.txt", "start=0,0", "goal=1,1"), "does not exist"),
         (("map=envs/omni/maps/lab.txt", "start=0;1", "goal=8,0"), "row,col"),
-        (("map=envs/omni/maps/lab.txt", "grid.colour=3"), "unknown grid setting"),
+        (("map=envs/omni/maps/lab.txt", "grid.colour=3"), "unknown key 'grid.colour'"),
     ]:
         out = run(*args)
         assert out.returncode == 2 and message in out.stderr and len(out.stderr.strip().splitlines()) == 1

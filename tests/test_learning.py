@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from agents import ppo, sac, td3
-from agents.evaluation import evaluate
+from envs.episodes import evaluate
 from envs.panda.reach import PandaReach, ReachConfig
 
 # The learning tests are about the algorithms: collisions neither end nor penalise (tests/test_scenes.py covers them)
@@ -29,7 +29,7 @@ def easy_env():
 def random_success(easy_env):
     n = 128
     policy = lambda obs, k: jax.random.uniform(k, (n, 7), minval=-1, maxval=1)  # noqa: E731
-    episodes = jax.jit(lambda k: evaluate(easy_env, policy, k, n, EASY.max_steps))(jax.random.PRNGKey(123))
+    episodes = jax.jit(lambda k: evaluate(easy_env, policy, k, n))(jax.random.PRNGKey(123))
     return float(np.mean(episodes["success"]))
 
 
@@ -40,6 +40,6 @@ def test_algorithm_learns_easy_reach(name, easy_env, random_success):
     state = jax.jit(learner.init)(jax.random.PRNGKey(0))
     state, metrics = jax.jit(learner.train, static_argnums=1)(state, learner.iterations)
     assert all(np.isfinite(float(v)) for v in metrics.values()), metrics
-    run = jax.jit(lambda s, k: evaluate(easy_env, lambda obs, _: learner.policy(s, obs), k, 128, EASY.max_steps))
+    run = jax.jit(lambda s, k: evaluate(easy_env, lambda obs, _: learner.policy(s, obs), k, 128))
     ours = float(np.mean(run(state, jax.random.PRNGKey(123))["success"]))
     assert ours >= 2 * random_success and ours >= random_success + 0.25, (name, ours, random_success)

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mjxrl import plot, policies, primitives
+from mjxrl import plot, policies, primitives, runs
+from robots.omni import PRIMITIVES
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -18,7 +19,7 @@ def test_each_run_writes_curves_and_a_report(tiny_omni_run):
     run = Path(tiny_omni_run)
     assert (run / "learning_curves.png").stat().st_size > 10_000
     report = (run / "report.md").read_text()
-    ev = json.loads((run / "eval.json").read_text())
+    ev = json.loads((run / "train_eval.json").read_text())
     assert "# ppo on omni_primitive" in report and "learning_curves.png" in report
     assert f"| trained | 4 | {ev['policy']['success_rate']:.3f} | {ev['policy']['mean_return']:.3f} |" in report
     m = plot.read_metrics(run)
@@ -32,11 +33,14 @@ def test_plot_compares_runs_with_a_band_over_seeds(tmp_path):
         rows = [f"{s},{s / 100},{s / 1000},{s / 4000}" + (",0.5,0.1" if std else "") for s in (1000, 2000, 3000)]
         (tmp_path / name / "metrics.csv").write_text("\n".join([head, *rows]) + "\n")
     out = tmp_path / "cmp.png"
-    assert plot.main([str(tmp_path / "a"), str(tmp_path / "b"), f"out={out}", "labels=with seeds,one seed"]) == 0
+    assert plot.main([f"runs={tmp_path / 'a'},{tmp_path / 'b'}", f"out={out}", "labels=with seeds,one seed"]) == 0
     assert out.stat().st_size > 10_000
     assert plot.read_metrics(tmp_path / "a")["return_std"].tolist() == [0.5, 0.5, 0.5]
-    assert plot.main([str(tmp_path / "missing")]) == 2
-    assert plot.main([str(tmp_path / "a"), "labels=x,y"]) == 2
+    assert plot.main([f"runs={tmp_path / 'missing'}"]) == 2
+    assert plot.main([f"runs={tmp_path / 'a'}", "labels=x,y"]) == 2
+    assert plot.main([str(tmp_path / "a")]) == 2  # every word is key=value
+    # one run's figure goes into its own directory, not the current one
+    assert plot.main([f"runs={tmp_path / 'b'}"]) == 0 and (tmp_path / "b" / "learning_curves.png").is_file()
 
 
 def test_primitive_evaluation_bundle_and_video(tiny_omni_run, tmp_path):
@@ -52,7 +56,7 @@ def test_primitive_evaluation_bundle_and_video(tiny_omni_run, tmp_path):
         pytest.skip("no OpenGL backend for the renderer here: " + out.stderr.strip())
     assert out.returncode == 0, out.stderr
     result = json.loads((Path(tiny_omni_run) / "evaluation.json").read_text())
-    assert list(result["primitives"]) == list(primitives.PRIMITIVES) and result["runs"] == 5
+    assert list(result["primitives"]) == list(PRIMITIVES) and result["runs"] == 5
     for r in result["primitives"].values():
         assert r["runs"] == 5 and 0 <= r["successes"] <= 5 and r["dist_err_cm"] >= 0
     assert Path(result["videos"][0]).stat().st_size > 10_000
@@ -61,9 +65,7 @@ def test_primitive_evaluation_bundle_and_video(tiny_omni_run, tmp_path):
     policies.save(tiny_omni_run, tmp_path / "lib" / "no_payload")
     lib = primitives.load("no_payload", root=tmp_path / "lib")
     obs = np.random.default_rng(0).standard_normal((4, 18)).astype(np.float32)
-    import mjxrl
-
-    np.testing.assert_allclose(np.asarray(lib.act(obs)), mjxrl.load_policy(tiny_omni_run)(obs), atol=1e-6)
+    np.testing.assert_allclose(np.asarray(lib.act(obs)), runs.load_policy(tiny_omni_run)(obs), atol=1e-6)
     assert lib.index("left_25cm") == 7
     with pytest.raises(Exception, match="no primitive policies"):
         primitives.load("heavy", root=tmp_path / "lib")

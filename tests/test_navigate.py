@@ -15,8 +15,8 @@ import pytest
 
 from envs.omni.primitive import OmniPrimitive, PrimitiveConfig
 from mjxrl import navigate
-from mjxrl.geometry import omni
-from mjxrl.planning import grid_vi, maps
+from planners import grid_vi, maps
+from robots import omni
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -77,7 +77,7 @@ def test_plot_and_video(result, tmp_path):
         (["map=envs/omni/maps/lab.txt", "plot=yes"], "true or false"),
         (["map=envs/omni/maps/lab.txt", "variant=nonesuch"], "no primitive policies"),
         (["map=envs/omni/maps/lab.txt", "start=2,4", "variant=nonesuch"], "no primitive policies"),
-        (["map=envs/omni/maps/lab.txt", "speed=3"], "unknown argument"),
+        (["map=envs/omni/maps/lab.txt", "speed=3"], "unknown key 'speed'"),
     ],
 )
 def test_bad_input_is_one_line_with_status_2(args, message):

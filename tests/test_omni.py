@@ -5,9 +5,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from envs.omni import model as omni_model
-from envs.omni.primitive import PRIMITIVES, OmniPrimitive, PrimitiveConfig
-from mjxrl.geometry import omni
+from envs.omni.primitive import OmniPrimitive, PrimitiveConfig
+from robots import omni, omni_model
+from robots.omni import PRIMITIVES
 
 R_W, R_B, GEAR = 0.040, 0.132, 16.0  # ../shared/MISSION.md
 
@@ -70,7 +70,7 @@ def test_slow_constant_wheel_speeds_move_the_base_as_the_kinematics_predict(env,
     1 cm and 1 deg (the motors' response lags the command by about 60 ms)."""
     v = jnp.array([0.05, -0.03, 0.1])
     action = omni.wheel_speeds(v) / omni.MAX_WHEEL_SPEED
-    state = env.reset_to(jnp.int32(0), jax.random.PRNGKey(0))
+    state = env.reset_to(env.problem(jnp.int32(0), jax.random.PRNGKey(0)), jax.random.PRNGKey(0))
     for _ in range(3):
         state = step(state, action)
     q, qv = np.asarray(state.pipeline_state.qpos[:3]), np.asarray(state.pipeline_state.qvel[:3])
@@ -88,7 +88,7 @@ def test_a_payload_changes_what_the_same_command_does(env, step):
     commands = [jnp.array([-1.0, 0.0, 1.0])] * 2 + [jnp.array([1.0, -1.0, 0.0])] * 2 + [jnp.array([0.0, 1.0, -1.0])]
 
     def final(e, st):
-        state = e.reset_to(jnp.int32(0), jax.random.PRNGKey(0))
+        state = e.reset_to(e.problem(jnp.int32(0), jax.random.PRNGKey(0)), jax.random.PRNGKey(0))
         for a in commands:
             state = st(state, a)
         return np.asarray(state.pipeline_state.qpos[:3])
@@ -103,7 +103,9 @@ def test_a_payload_changes_what_the_same_command_does(env, step):
 
 def test_reward_observation_and_success_follow_their_definitions(env, step):
     cfg = env.config
-    state = env.reset_to(jnp.int32(list(PRIMITIVES).index("left_1m")), jax.random.PRNGKey(3))
+    state = env.reset_to(
+        env.problem(jnp.int32(list(PRIMITIVES).index("left_1m")), jax.random.PRNGKey(3)), jax.random.PRNGKey(3)
+    )
     np.testing.assert_allclose(np.asarray(state.info["goal"]), [0.0, 1.0, 0.0], atol=1e-7)
     np.testing.assert_allclose(np.asarray(state.obs[:3]), [0.0, 1.0, 0.0], atol=1e-6)  # goal 1 m to the left
     assert state.obs[6 + 3 + 3] == 1.0 and float(state.obs[6:14].sum()) == 1.0  # one-hot: left_1m is index 3

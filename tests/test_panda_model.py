@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from envs.panda import MODEL_PATH
 from envs.panda.reach import load_model
-from mjxrl.geometry import panda
+from robots import panda
+from robots.panda import MODEL_PATH
 
 Q_MIN = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
 Q_MAX = np.array([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])

@@ -10,9 +10,9 @@ import pytest
 from scipy.sparse import csgraph
 
 from mjxrl import plan
-from mjxrl.geometry import collision, panda
 from mjxrl.plan import reach_env
-from mjxrl.planning import PlannerConfig, dense_path_free, env_problems, solve
+from planners.sampling import PlannerConfig, dense_path_free, env_problems, solve
+from robots import collision, panda
 
 # small enough for the CPU; the poles scene makes some problems need a way round
 CFG = PlannerConfig(
@@ -28,7 +28,7 @@ CFG = PlannerConfig(
     ik_iters=48,
 )
 N = 6
-prm_module = importlib.import_module("mjxrl.planning.prm")  # the module, not the function of that name
+prm_module = importlib.import_module("planners.sampling.prm")  # the module, not the function of that name
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ import pytest
 
 from agents import rollout
 from envs.panda.reach import PandaReach, ReachConfig, load_model
-from mjxrl.geometry import panda
+from robots import panda
 
 NUM_ENVS = 8
 

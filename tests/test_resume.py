@@ -73,7 +73,7 @@ def _check_run_directory(run_dir: Path, progress: str) -> None:
     assert float(rows[-1]["return"]) == pytest.approx(mean, rel=1e-6)
     assert list((run_dir / "tensorboard").glob("events.out.tfevents.*"))
     assert _saved_steps(run_dir) == [600, 640]  # keep_checkpoints=2
-    result = json.loads((run_dir / "eval.json").read_text())
+    result = json.loads((run_dir / "train_eval.json").read_text())
     assert result["eval_seed"] == 1_000_003 and result["env_steps"] == 640
     assert result["random_policy"]["episodes"] == 16 and result["policy"]["seeds"] == 2
     for summary in (result["policy"], result["random_policy"], result["policy_std"], *result["per_seed"]):
@@ -104,13 +104,14 @@ def test_stop_kill_resume_ends_like_an_uninterrupted_run(tmp_path):
     proc.communicate()
     interrupted_at = max(_saved_steps(stopped))
     assert 160 < interrupted_at < 640, interrupted_at
-    assert not (stopped / "eval.json").exists() or json.loads((stopped / "eval.json").read_text())["env_steps"] == 160
+    early = stopped / "train_eval.json"
+    assert not early.exists() or json.loads(early.read_text())["env_steps"] == 160
 
     err = _finish(_launch(stopped, *full, "resume=true", cache=cache))
     assert "resumed from the checkpoint" in err
 
-    a = json.loads((straight / "eval.json").read_text())
-    b = json.loads((stopped / "eval.json").read_text())
+    a = json.loads((straight / "train_eval.json").read_text())
+    b = json.loads((stopped / "train_eval.json").read_text())
     assert a["env_steps"] == b["env_steps"] == 640
     assert a["policy"] == b["policy"], (a["policy"], b["policy"])
     assert a["per_seed"] == b["per_seed"]

@@ -7,7 +7,7 @@ import pytest
 
 from envs.panda import scene as scenes
 from envs.panda.reach import SCENE_ENVS, PandaReach, ReachConfig, scene_config
-from mjxrl.geometry import collision, panda
+from robots import collision, panda
 
 
 def test_variable_parameters_sampled_in_range_and_observed_in_file_order(tmp_path):
@@ -95,7 +95,7 @@ def test_collisions_are_counted_when_they_do_not_end_the_episode(tmp_path):
     for _ in range(3):
         state = env.step(state, jnp.zeros(7))
     assert float(state.done) == 0.0
-    assert float(state.metrics["collisions"]) == 3.0 and float(state.info["return"]) == pytest.approx(-15.0)
+    assert float(state.metrics["collisions"]) == 3.0 and float(state.info["episode_return"]) == pytest.approx(-15.0)
 
 
 def test_clearance_observation(tmp_path):

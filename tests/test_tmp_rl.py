@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mjxrl.planning import tmp_rl
+from planners import tmp_rl
 
 DOMAIN = Path(__file__).resolve().parents[1] / "envs" / "omni" / "maps" / "office_tmp.yaml"
 TASK = ("r1", "r3", "r6")

@@ -11,47 +11,24 @@ paper's saturated exp(-|s - s_goal|^2 / (2 c^2)) with c = `reward_c` (yaw in rad
 gives the distance and angle errors, and success means both within `success_distance` (m) and
 `success_angle` (deg).
 
-Physics is MJX on `envs/omni/omni.xml`: an action is the three wheel-speed commands in [-1, 1] of
+Physics is MJX on `robots/omni.xml`: an action is the three wheel-speed commands in [-1, 1] of
 `MAX_WHEEL_SPEED` (the paper's +-827 motor rpm); the motors, the tyres' grip and the rollers'
 resistance move the base (see the MJCF), so a payload (`payload_mass` kg at (`payload_x`,
 `payload_y`) m) changes what a command does.
 """
 
+import copy
 import dataclasses
 from typing import Any
 
 import jax
 import jax.numpy as jnp
-from brax.envs.base import Env, State
+from brax.envs.base import State
 from mujoco import mjx
 
-from envs.omni import model as omni_model
-from mjxrl.geometry import omni
-
-# name -> (dx, dy) in the start frame (m); x forward, y left. The paper's Table 1 order.
-PRIMITIVES = {
-    "forward_1m": (1.0, 0.0),
-    "backward_1m": (-1.0, 0.0),
-    "right_1m": (0.0, -1.0),
-    "left_1m": (0.0, 1.0),
-    "forward_25cm": (0.25, 0.0),
-    "backward_25cm": (-0.25, 0.0),
-    "right_25cm": (0.0, -0.25),
-    "left_25cm": (0.0, 0.25),
-}
-PRIMITIVE_INDEX = {name: i for i, name in enumerate(PRIMITIVES)}  # the one-hot's order
-# The paper's Table 1 (PILCO on the Robotino): mean distance error (cm), mean angle error (deg),
-# successful runs / runs.
-PAPER_TABLE1 = {
-    "forward_1m": (1.7, 0.42, 3, 3),
-    "backward_1m": (1.48, 0.57, 1, 1),
-    "right_1m": (2.97, 0.0, 1, 1),
-    "left_1m": (2.28, 1.2, 1, 1),
-    "forward_25cm": (2.49, 0.90, 3, 3),
-    "backward_25cm": (0.98, 0.23, 1, 1),
-    "right_25cm": (3.13, 0.8, 1, 1),
-    "left_25cm": (1.0, 0.8, 1, 2),
-}
+from envs.base import Camera, Marker, Task
+from robots import omni, omni_model
+from robots.omni import PRIMITIVE_INDEX, PRIMITIVES
 
 
 def _check(ok: bool, message: str, value: Any) -> None:
@@ -120,16 +97,20 @@ def wrap(angle: jax.Array) -> jax.Array:
     return (angle + jnp.pi) % (2 * jnp.pi) - jnp.pi
 
 
-class OmniPrimitive(Env):
+class OmniPrimitive(Task):
     """Movement primitives of the omni base; `jax.vmap` it over environments.
 
     Observation [18]: the goal's offset in the base's frame (2, m), the yaw error (rad), the base's
     velocity in its frame (vx, vy in m/s, yaw rate in rad/s), the motors' filtered commands over
     their bound (3), the primitive one-hot over all eight (8), the fraction of the episode left.
     Action [3] in [-1, 1]: wheel speeds over `omni.MAX_WHEEL_SPEED`.
-    `state.metrics`: success, dist_err (m), angle_err (rad), primitive (index into PRIMITIVES),
-    steps, return; on a step with `done` they are the finished episode's values.
+    `state.metrics`: success, dist_err (m), angle_err (rad), primitive (index into PRIMITIVES), and
+    the return and steps of `Task`; on a step with `done` they are the finished episode's values.
+    A problem (`sample_problem`, `problem`) is {"primitive": index, "start": pose, "goal": pose},
+    poses (x, y, yaw) in the world frame; navigation builds its own to chain primitives.
     """
+
+    episode_metrics = ("success", "dist_err", "angle_err")
 
     def __init__(self, config: PrimitiveConfig = PrimitiveConfig()):
         self.config = config
@@ -168,95 +149,85 @@ class OmniPrimitive(Env):
     def dt(self) -> float:
         return self.config.ctrl_dt
 
-    def reset(self, rng: jax.Array) -> State:
-        rng, key_primitive, key_start = jax.random.split(rng, 3)
+    def problem(self, primitive: jax.Array, key: jax.Array) -> dict:
+        """Primitive `primitive` (index into PRIMITIVES) from the origin, the start offset by U(-n, n) of
+        `start_noise` in x, y and yaw (drawn from `key`); the goal is the nominal displacement."""
+        dx, dy = self._goals[primitive, 0], self._goals[primitive, 1]
+        noise = jax.random.uniform(key, (3,), minval=-1.0, maxval=1.0) * self.config.start_noise
+        return {"primitive": jnp.asarray(primitive, jnp.int32), "start": noise, "goal": jnp.stack([dx, dy, 0.0])}
+
+    def sample_problem(self, key: jax.Array) -> dict:
+        key_primitive, key_start = jax.random.split(key)
         choice = jax.random.randint(key_primitive, (), 0, self._indices.shape[0])
-        return self.reset_to(self._indices[choice], key_start, rng)
+        return self.problem(self._indices[choice], key_start)
 
-    def reset_to(
-        self,
-        primitive: jax.Array,
-        key_start: jax.Array,
-        rng: jax.Array | None = None,
-        start: jax.Array | None = None,
-        goal: jax.Array | None = None,
-    ) -> State:
-        """An episode of primitive `primitive` (index into PRIMITIVES), its start offset from `key_start`.
+    def task_reset(self, rng: jax.Array) -> State:
+        rng, key_problem = jax.random.split(rng)
+        return self._episode(self.sample_problem(key_problem), rng)
 
-        `start` and `goal` (x, y, yaw; optional) place it in a larger frame, as navigation does: the
-        base starts at rest exactly at `start` (no start offset), and the goal defaults to the start
-        plus the primitive's displacement in the start's frame.
-        """
-        if start is None:
-            noise = jax.random.uniform(key_start, (3,), minval=-1.0, maxval=1.0) * self.config.start_noise
-            nominal = jnp.zeros(3)
-        else:
-            noise, nominal = jnp.zeros(3), jnp.asarray(start, jnp.float32)
-        if goal is None:
-            dx, dy = self._goals[primitive, 0], self._goals[primitive, 1]
-            c, s = jnp.cos(nominal[2]), jnp.sin(nominal[2])
-            goal = nominal + jnp.stack([c * dx - s * dy, s * dx + c * dy, 0.0])
-        pose = nominal + noise
+    def reset_to(self, problem: dict, key: jax.Array) -> State:
+        """An episode of `problem`: the base at rest at its start pose, its goal pose to reach."""
+        return self.begin(self._episode(problem, key))
+
+    def _episode(self, problem: dict, rng: jax.Array) -> State:
+        pose = jnp.asarray(problem["start"], jnp.float32)
         data = self._data0.replace(qpos=self._data0.qpos.at[:3].set(pose))
         zero = jnp.zeros(())
         info = {
-            "rng": key_start if rng is None else rng,
-            "goal": jnp.asarray(goal, jnp.float32),
-            "primitive": jnp.asarray(primitive, jnp.int32),
+            "rng": rng,
+            "goal": jnp.asarray(problem["goal"], jnp.float32),
+            "primitive": jnp.asarray(problem["primitive"], jnp.int32),
             "episode_steps": zero,
-            "return": zero,
-            "truncation": zero,
         }
         obs = self._observation(data, info)
         return State(data, obs, zero, zero, self._metrics(data, info, zero), info)
 
-    def step(self, state: State, action: jax.Array) -> State:
-        return self._step(state, action, 0)[0]
-
-    def step_recording(self, state: State, action: jax.Array, every: int) -> tuple[State, jax.Array]:
-        """`step`, and the pose (x, y, yaw) after every `every` physics steps: [substeps // every, 3]."""
-        return self._step(state, action, every)
-
-    def _step(self, state: State, action: jax.Array, every: int) -> tuple[State, jax.Array]:
+    def task_step(self, state: State, action: jax.Array) -> State:
         cfg = self.config
         info = state.info
         command = jnp.clip(action, -1.0, 1.0) * omni.MAX_WHEEL_SPEED
-        data, poses = self._physics(state.pipeline_state, command, every)
+        data = self._physics(state.pipeline_state, command)
         error = self._error(data.qpos, info["goal"])
         sq = jnp.sum(error**2)
         reward = jnp.exp(-sq / (2 * cfg.reward_c**2))
         if cfg.precision_c > 0:
             reward = reward + jnp.exp(-sq / (2 * cfg.precision_c**2))
-        broken = ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
-        reward = jnp.where(broken, 0.0, reward)
         steps = info["episode_steps"] + 1
-        done = (steps >= cfg.max_steps) | broken
-        new_info = {
-            **info,
-            "episode_steps": steps,
-            "return": info["return"] + reward,
-            "truncation": broken.astype(jnp.float32),
-        }
-        data = jax.tree.map(lambda old, new: jnp.where(broken, old, new), state.pipeline_state, data)
-        obs = self._observation(data, new_info)
-        last = (steps >= cfg.max_steps) & ~broken
-        success = self._success(data, new_info) & last
-        m = {**state.metrics, **self._metrics(data, new_info, success.astype(jnp.float32))}
-        new = state.replace(
-            pipeline_state=data, obs=obs, reward=reward, done=done.astype(jnp.float32), metrics=m, info=new_info
-        )
-        return new, poses
+        after = {**info, "episode_steps": steps}  # the observation's time left counts this step
+        last = steps >= cfg.max_steps
+        success = self._success(data, after) & last
+        obs = self._observation(data, after)
+        m = self._metrics(data, after, success.astype(jnp.float32))
+        return state.replace(pipeline_state=data, obs=obs, reward=reward, done=jnp.zeros(()), metrics=m)
 
-    def _physics(self, data: mjx.Data, command: jax.Array, every: int = 0) -> tuple[mjx.Data, jax.Array]:
+    def markers(self, info: dict) -> list[Marker]:
+        g = jax.device_get(info["goal"])
+        return [Marker("cylinder", (0.06, 0.002, 0.0), (0.1, 0.75, 0.25, 0.6), (float(g[0]), float(g[1]), 0.002))]
+
+    def camera(self, info: dict) -> Camera:
+        g = jax.device_get(info["goal"])
+        reach = float((g[0] ** 2 + g[1] ** 2) ** 0.5)
+        return Camera(
+            lookat=(float(g[0]) / 2, float(g[1]) / 2, 0.0), distance=2.2 + 0.6 * reach, azimuth=90.0, elevation=-55.0
+        )
+
+    def caption(self, metrics: dict) -> str:
+        ok = "success" if metrics.get("success", 0) > 0 else "no success"
+        angle = float(jnp.rad2deg(metrics["angle_err"]))
+        return f"{ok}   distance error {metrics['dist_err'] * 100:.1f} cm, angle error {angle:.1f} deg"
+
+    def render_model(self):
+        """The physics model, its payload box hidden when the env carries none."""
+        model = copy.deepcopy(self.mj_model)
+        if self.config.payload_mass <= 0:
+            model.geom_rgba[model.geom("payload").id, 3] = 0.0
+        return model
+
+    def _physics(self, data: mjx.Data, command: jax.Array) -> mjx.Data:
         ctrl = jnp.concatenate([command, jnp.zeros(self.mj_model.nu - 3)])
         data = data.replace(ctrl=ctrl)
-
-        def substep(d, _):
-            d = mjx.step(self.sys, d)
-            return d, (d.qpos[:3] if every else None)
-
-        data, poses = jax.lax.scan(substep, data, None, length=self._substeps)
-        return data, (poses[every - 1 :: every] if every else jnp.zeros((0, 3)))
+        data, _ = jax.lax.scan(lambda d, _: (mjx.step(self.sys, d), None), data, None, length=self._substeps)
+        return data
 
     @staticmethod
     def _error(qpos: jax.Array, goal: jax.Array) -> jax.Array:
@@ -288,6 +259,4 @@ class OmniPrimitive(Env):
             "dist_err": jnp.linalg.norm(e[:2]),
             "angle_err": jnp.abs(e[2]),
             "primitive": info["primitive"].astype(jnp.float32),
-            "steps": info["episode_steps"],
-            "return": info["return"],
         }

@@ -1,5 +1,1 @@
-"""The Franka Emika Panda arm."""
-
-from pathlib import Path
-
-MODEL_PATH = Path(__file__).with_name("panda.xml")
+"""The Franka Emika Panda arm's tasks: reach, with obstacle scenes."""

@@ -9,7 +9,7 @@ boost f(p) on success, with f one of
 (p the episode's path so far, c = `boost`).
 
 Obstacles (`env.scene`, see `envs/panda/scene.py`) and the robot's own links are checked with the
-shared collision model (`mjxrl.geometry.collision`) after every control step: a collision adds
+shared collision model (`robots.collision`) after every control step: a collision adds
 `collision_reward` (thesis: -1000) and, with `collision_ends`, ends the episode. Obstacles take no
 part in the MJX physics (the arm is not pushed back by them); the penalty and the episode's end are
 how the task knows them, as in the thesis. Sampled obstacle parameters are part of the observation.
@@ -25,13 +25,13 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 import mujoco
-from brax.envs.base import Env, State
+from brax.envs.base import State
 from mujoco import mjx
 
-from envs.panda import MODEL_PATH
+from envs.base import Camera, Marker, Task
 from envs.panda import scene as scenes
-from mjxrl import metrics
-from mjxrl.geometry import collision, panda
+from robots import collision, metrics, panda
+from robots.panda import MODEL_PATH
 
 REWARDS = ("const", "joint", "cartes", "orient")
 
@@ -111,16 +111,19 @@ def load_model(sim_dt: float) -> mujoco.MjModel:
     return model
 
 
-class PandaReach(Env):
+class PandaReach(Task):
     """Reach task for one arm; `jax.vmap` it over environments.
 
     Observation [30 + V (+ 9)]: target t (3, m), joint angles (7, rad), joint velocities over their
     limits (7), gripper position g (3, m), t - g (3, m), previous action (7), then the scene's V
     sampled obstacle parameters and, with `clearance_obs`, each link's distance to the nearest
     obstacle (m, clipped to 1). Action [7] in [-1, 1].
-    `state.metrics` holds the running episode values (success, steps, JD, CD, OC, return, distance,
-    collisions = steps in collision); on a step with `done` they are the finished episode's values.
+    `state.metrics` holds the running episode values (success, JD, CD, OC, distance, collisions =
+    steps in collision, and the return and steps of `Task`); on a step with `done` they are the
+    finished episode's values.
     """
+
+    episode_metrics = ("success", "jd", "cd", "oc", "collisions")
 
     WALK_TRIES = 1  # candidate start walks per reset; the first collision-free one is used
     COLLISION_TRIES = 4  # candidate targets per reset checked for collisions
@@ -150,6 +153,29 @@ class PandaReach(Env):
     def action_scale(self):
         """Joint velocity (rad/s) of an action of 1: the command is clipped action x this."""
         return self.config.max_speed * panda.VEL_LIMIT
+
+    def markers(self, info: dict) -> list[Marker]:
+        """The target (green sphere of the success radius) and the episode's obstacles (red)."""
+        green, red = (0.1, 0.75, 0.25, 0.6), (0.85, 0.2, 0.15, 0.8)
+        out = [Marker("sphere", (self.config.distance_threshold, 0, 0), green, tuple(map(float, info["target"])))]
+        obstacles = info["obstacles"]
+        for b in jax.device_get(obstacles.boxes):
+            if abs(b[:3]).max() < 5:  # padding rows sit far from the robot
+                out.append(Marker("box", tuple(b[3:]), red, tuple(b[:3])))
+        for s in jax.device_get(obstacles.spheres):
+            if abs(s[:3]).max() < 5:
+                out.append(Marker("sphere", (s[3], 0, 0), red, tuple(s[:3])))
+        for c in jax.device_get(obstacles.capsules):
+            if abs(c[:3]).max() < 5:
+                out.append(Marker("capsule", (c[6], 0, 0), red, fromto=tuple(c[:6])))
+        return out
+
+    def camera(self, info: dict) -> Camera:
+        return Camera(lookat=(0.3, 0.0, 0.45), distance=2.0, azimuth=140.0, elevation=-22.0)
+
+    def caption(self, metrics: dict) -> str:
+        ok = "success" if metrics.get("success", 0) > 0 else "no success"
+        return f"{ok}   path JD {metrics['jd']:.2f} rad, CD {metrics['cd']:.2f} m, {int(metrics['steps'])} steps"
 
     @property
     def episode_length(self) -> int:
@@ -198,36 +224,36 @@ class PandaReach(Env):
         home = jnp.asarray(panda.HOME, jnp.float32)
         return jnp.where(jnp.any(ok), q[jnp.argmax(ok)], home)
 
-    def reset(self, rng: jax.Array) -> State:
+    def task_reset(self, rng: jax.Array) -> State:
         rng, key_problem, key_start = jax.random.split(rng, 3)
-        return self.reset_to(self.sample_problem(key_problem), key_start, rng)
+        return self._episode(self.sample_problem(key_problem), key_start, rng)
 
-    def reset_to(self, problem: dict, key_start: jax.Array, rng: jax.Array | None = None) -> State:
+    def reset_to(self, problem: dict, key_start: jax.Array) -> State:
         """An episode of the configuration `problem` (from `sample_problem`), its start walk from `key_start`."""
+        return self.begin(self._episode(problem, key_start, key_start))
+
+    def _episode(self, problem: dict, key_start: jax.Array, rng: jax.Array) -> State:
         q = self.start_configuration(key_start, problem["obstacles"])
         data = self._data0.replace(qpos=q, qvel=jnp.zeros(7), ctrl=jnp.zeros(7))
         pose = panda.gripper_pose(q)
         zero = jnp.zeros(())
         info = {
-            "rng": key_start if rng is None else rng,
+            "rng": rng,
             "target": problem["target"],
             "obstacles": problem["obstacles"],
             "scene_obs": problem["scene_obs"],
             "prev_action": jnp.zeros(7),
             "gripper_pos": pose.pos,
             "gripper_quat": pose.quat,
-            "episode_steps": zero,
             "jd": zero,
             "cd": zero,
             "oc": zero,
-            "return": zero,
             "collisions": zero,
-            "truncation": zero,
         }
         obs = self._observation(data, info)
         return State(data, obs, zero, zero, self._metrics(info, zero, problem["target"], pose.pos), info)
 
-    def step(self, state: State, action: jax.Array) -> State:
+    def task_step(self, state: State, action: jax.Array) -> State:
         cfg = self.config
         info = state.info
         action = jnp.clip(action, -1.0, 1.0)
@@ -237,7 +263,6 @@ class PandaReach(Env):
         jd = info["jd"] + metrics.joint_step(state.pipeline_state.qpos, data.qpos)
         cd = info["cd"] + metrics.cartesian_step(info["gripper_pos"], pose.pos)
         oc = info["oc"] + metrics.orientation_step(info["gripper_quat"], pose.quat)
-        steps = info["episode_steps"] + 1
         distance = jnp.linalg.norm(info["target"] - pose.pos)
         collided = self._clearance(data.qpos, info["obstacles"]) < 0.0
         success = (distance <= cfg.distance_threshold) & ~collided
@@ -245,34 +270,19 @@ class PandaReach(Env):
         reward = jnp.where(success, cfg.boost - boost, -cfg.step_penalty)
         reward = reward + jnp.where(collided, cfg.collision_reward, 0.0)
 
-        broken = ~(jnp.all(jnp.isfinite(data.qpos)) & jnp.all(jnp.isfinite(data.qvel)))
-        reward = jnp.where(broken, 0.0, reward)
-        success = success & ~broken
-        collided = collided & ~broken
-        timeout = steps >= cfg.max_steps
-        done = success | timeout | broken | (collided & cfg.collision_ends)
-        truncation = (timeout | broken) & ~success & ~(collided & cfg.collision_ends)
-
+        done = (success | (collided & cfg.collision_ends)).astype(jnp.float32)
         new_info = {
             **info,
             "prev_action": action,
             "gripper_pos": pose.pos,
             "gripper_quat": pose.quat,
-            "episode_steps": steps,
             "jd": jd,
             "cd": cd,
             "oc": oc,
-            "return": info["return"] + reward,
             "collisions": info["collisions"] + collided,
-            "truncation": truncation.astype(jnp.float32),
         }
-        # A broken state keeps its last finite values; it is reset at the episode boundary.
-        kept = {**info, "episode_steps": steps, "truncation": new_info["truncation"]}
-        new_info = jax.tree.map(lambda k, n: jnp.where(broken, k, n), kept, new_info)
-        obs = jnp.where(broken, state.obs, self._observation(data, new_info))
-        done = done.astype(jnp.float32)
-        m = self._metrics(new_info, success.astype(jnp.float32), info["target"], new_info["gripper_pos"])
-        m = {**state.metrics, **m}  # keep keys a wrapper added (brax's trainers add "reward")
+        obs = self._observation(data, new_info)
+        m = self._metrics(new_info, success.astype(jnp.float32), info["target"], pose.pos)
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=m, info=new_info)
 
     def _physics(self, data: mjx.Data, velocity: jax.Array) -> mjx.Data:
@@ -304,11 +314,9 @@ class PandaReach(Env):
     def _metrics(info: dict, success: jax.Array, target: jax.Array, gripper: jax.Array) -> dict:
         return {
             "success": success,
-            "steps": info["episode_steps"],
             "jd": info["jd"],
             "cd": info["cd"],
             "oc": info["oc"],
-            "return": info["return"],
             "collisions": info["collisions"],
             "distance": jnp.linalg.norm(target - gripper),
         }

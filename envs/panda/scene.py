@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 import yaml
 
-from mjxrl.geometry.collision import Obstacles
+from robots.collision import Obstacles
 
 SCENE_DIR = Path(__file__).with_name("scenes")
 # per kind: (field, width) in file order; boxes are stored as centre and half extents

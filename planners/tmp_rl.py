@@ -37,7 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 import yaml
 
-from mjxrl.planning import grid_vi, maps
+from planners import grid_vi, maps
 
 ENCODING = """
 side(D,R) :- joins(D,R).

@@ -10,9 +10,13 @@ The forward kinematics is its exact inverse:
     w  = r_w (omega_1 + omega_2 + omega_3) / (3 r_b).
 """
 
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+MODEL_PATH = Path(__file__).with_name("omni.xml")  # the MJCF: base, three driven wheels, payload
 
 WHEEL_RADIUS = 0.040  # m
 WHEEL_BASE = 0.132  # m, base centre to wheel centre
@@ -23,6 +27,22 @@ RPM_PER_MPS = 60.0 * GEAR / (2.0 * np.pi * WHEEL_RADIUS)  # k: motor rpm per m/s
 # The paper's action bound: +-827 motor rpm, i.e. 5.41 rad/s at the wheel (0.216 m/s rim speed).
 MAX_MOTOR_RPM = 827.0
 MAX_WHEEL_SPEED = MAX_MOTOR_RPM * 2.0 * np.pi / 60.0 / GEAR  # rad/s
+
+
+# The eight movement primitives of the hierarchical navigation paper: name -> (dx, dy) in the
+# start frame (m); x forward, y left. This order is the primitive one-hot of the env and the action
+# index of grid value iteration.
+PRIMITIVES = {
+    "forward_1m": (1.0, 0.0),
+    "backward_1m": (-1.0, 0.0),
+    "right_1m": (0.0, -1.0),
+    "left_1m": (0.0, 1.0),
+    "forward_25cm": (0.25, 0.0),
+    "backward_25cm": (-0.25, 0.0),
+    "right_25cm": (0.0, -0.25),
+    "left_25cm": (0.0, 0.25),
+}
+PRIMITIVE_INDEX = {name: i for i, name in enumerate(PRIMITIVES)}
 
 
 def wheel_speeds(velocity: jax.Array) -> jax.Array:

@@ -5,7 +5,7 @@ Everything here is written for one problem and batched with `jax.vmap`; loops ar
 compiled program and a planner can never hang.
 
 A problem is a start configuration, a goal region `|g(q) - target| <= d` around a target position
-and the obstacles of `mjxrl.geometry.collision`. The goal region becomes a goal set: up to G
+and the obstacles of `robots.collision`. The goal region becomes a goal set: up to G
 collision-free joint vectors whose gripper lies within the region, found by damped least squares
 from many seeds (`goal_set`). Edges are straight lines in joint space, checked at configurations
 no further apart than `resolution` (rad, Euclidean norm), with a safety `margin` (m).
@@ -18,10 +18,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjxrl.geometry import collision, panda
+from robots import collision, panda
 
-Q_MIN = jnp.asarray(panda.Q_MIN, jnp.float32)
-Q_MAX = jnp.asarray(panda.Q_MAX, jnp.float32)
+Q_MIN = panda.Q_MIN.astype(np.float32)
+Q_MAX = panda.Q_MAX.astype(np.float32)
 DOF = 7
 
 

@@ -29,16 +29,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-# (name, d_row, d_col, long): the order of the policy's action indices
-MOVES = (
-    ("forward_1m", 0, 1, True),
-    ("backward_1m", 0, -1, True),
-    ("right_1m", 1, 0, True),
-    ("left_1m", -1, 0, True),
-    ("forward_25cm", 0, 1, False),
-    ("backward_25cm", 0, -1, False),
-    ("right_25cm", 1, 0, False),
-    ("left_25cm", -1, 0, False),
+from robots.omni import PRIMITIVES
+
+# (name, d_row, d_col, long) of each primitive, in the order of `robots.omni.PRIMITIVES` (the
+# policy's action indices): x (forward) along the columns, y (left) against the rows.
+MOVES = tuple(
+    (name, -int(np.sign(dy)), int(np.sign(dx)), max(abs(dx), abs(dy)) >= 1.0) for name, (dx, dy) in PRIMITIVES.items()
 )
 NAMES = tuple(m[0] for m in MOVES)
 
@@ -184,8 +180,8 @@ def solve_batch(
     """`solve` over a batch of maps `[B, H, W]` and goals `[B, 2]` (iterations: each map's own count);
     `init` ([B, H, W]) warm-starts every map."""
     if init is None:
-        return jax.vmap(lambda o, g: solve.__wrapped__(o, g, cfg))(occupied, goals)
-    return jax.vmap(lambda o, g, v: solve.__wrapped__(o, g, cfg, v))(occupied, goals, init)
+        return jax.vmap(lambda o, g: solve(o, g, cfg))(occupied, goals)
+    return jax.vmap(lambda o, g, v: solve(o, g, cfg, v))(occupied, goals, init)
 
 
 @partial(jax.jit, static_argnames=("cfg", "window"))
@@ -232,24 +228,26 @@ def local_update(
 def extract_path(policy: np.ndarray, start: tuple[int, int], goal: tuple[int, int], cfg: GridConfig = GridConfig()):
     """Follow the greedy policy from `start` (deterministic moves): cells visited, moves taken.
 
-    Stops at the goal, at a cell without a valid move, or after H x W moves (a cycle); `reached` says which.
+    Stops at the goal, at a cell without a valid move, or before a cell would be visited a second time
+    (the greedy policy of a goal it cannot reach goes round in a cycle); `reached` says which.
     """
     policy = np.asarray(policy)
-    h, w = policy.shape
     cell, path, moves = tuple(int(x) for x in start), [], []
     path.append(list(cell))
-    for _ in range(h * w):
-        if cell == tuple(goal):
-            return path, moves, True
+    seen = {cell}
+    while cell != tuple(goal):
         a = int(policy[cell])
         if a < 0:
             return path, moves, False
         _, dr, dc, long = MOVES[a]
         n = cfg.long_cells if long else 1
         cell = (cell[0] + dr * n, cell[1] + dc * n)
+        if cell in seen:
+            return path, moves, False
+        seen.add(cell)
         path.append(list(cell))
         moves.append(NAMES[a])
-    return path, moves, cell == tuple(goal)
+    return path, moves, True
 
 
 def path_cost(occupied: np.ndarray, path: list, moves: list, cfg: GridConfig = GridConfig()) -> float:

@@ -3,11 +3,11 @@
 Envs (collision penalty, termination, observation), the safety evaluation and the planners all
 call these functions, so learning and planning are judged by the same rule.
 
-Robot. Each capsule of `envs/panda/panda.xml` is covered by spheres along its axis: n centres at a
+Robot. Each capsule of `robots/panda.xml` is covered by spheres along its axis: n centres at a
 spacing delta <= 0.75 r and radius R = sqrt(r^2 + (delta / 2)^2), which contains the whole capsule
 (R >= r covers the caps; between two centres the union of the spheres is at least r wide). The
 cover is conservative by at most 7 % of a capsule's radius. Sphere centres are fixed in the link
-frames and moved by the same fused forward kinematics as `mjxrl.geometry.panda`, so everything here
+frames and moved by the same fused forward kinematics as `robots.panda`, so everything here
 works on raw joint vectors `q: [7]` without MJX data; batch with `jax.vmap`.
 
 Obstacles. `Obstacles(boxes [Kb, 6], spheres [Ks, 4], capsules [Kc, 7], floor [])`: axis-aligned
@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from mjxrl.geometry import panda
+from robots import panda
 
 # Robot frames: 0 = link0 (the base, the world frame), 1..7 = links 1..7, 8 = hand.
 NUM_FRAMES = 9
@@ -78,9 +78,7 @@ def _capsule_spheres(a: np.ndarray, b: np.ndarray, r: float) -> tuple[np.ndarray
 
 def robot_capsules() -> list[tuple[int, np.ndarray, np.ndarray, float, str]]:
     """(frame, end a, end b, radius, name) of each capsule of the Panda MJCF, in its link frame."""
-    from envs.panda import MODEL_PATH
-
-    model = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+    model = mujoco.MjModel.from_xml_path(str(panda.MODEL_PATH))
     capsules = []
     for g in range(model.ngeom):
         body = model.body(model.geom_bodyid[g]).name

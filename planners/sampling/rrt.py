@@ -7,7 +7,18 @@ at a solution, at `max_iters` iterations or when a tree is full.
 import jax
 import jax.numpy as jnp
 
-from mjxrl.planning.core import DOF, Q_MAX, Q_MIN, PlannerConfig, Problem, Result, config_free, edge_free, finish, trace
+from planners.sampling.core import (
+    DOF,
+    Q_MAX,
+    Q_MIN,
+    PlannerConfig,
+    Problem,
+    Result,
+    config_free,
+    edge_free,
+    finish,
+    trace,
+)
 
 FAR = 1e3  # stands in for a missing goal configuration: never the nearest node
 

@@ -10,7 +10,18 @@ shortest path found, removing the colliding ones and searching again.
 import jax
 import jax.numpy as jnp
 
-from mjxrl.planning.core import DOF, Q_MAX, Q_MIN, PlannerConfig, Problem, Result, config_free, edge_free, finish, trace
+from planners.sampling.core import (
+    DOF,
+    Q_MAX,
+    Q_MIN,
+    PlannerConfig,
+    Problem,
+    Result,
+    config_free,
+    edge_free,
+    finish,
+    trace,
+)
 
 
 def roadmap(problem: Problem, key: jax.Array, cfg: PlannerConfig):

@@ -1,6 +1,6 @@
 """Batched joint-space planners for the Panda on the shared collision model.
 
-    from mjxrl.planning import PlannerConfig, make_problem, solve
+    from planners.sampling import PlannerConfig, make_problem, solve
     result = solve("rrtc", problems, keys, PlannerConfig())   # problems stacked along axis 0
 
 `rrt`, `rrtc` (RRT-Connect), `prm` and `lazyprm` are written for one problem (`core.Problem`) and
@@ -11,7 +11,7 @@ from functools import partial
 
 import jax
 
-from mjxrl.planning.core import (
+from planners.sampling.core import (
     PlannerConfig,
     Problem,
     Result,
@@ -21,8 +21,8 @@ from mjxrl.planning.core import (
     make_problem,
     path_metrics,
 )
-from mjxrl.planning.prm import lazy_prm, prm
-from mjxrl.planning.rrt import rrt, rrt_connect
+from planners.sampling.prm import lazy_prm, prm
+from planners.sampling.rrt import rrt, rrt_connect
 
 PLANNERS = {"rrt": rrt, "rrtc": rrt_connect, "prm": prm, "lazyprm": lazy_prm}
 

@@ -10,8 +10,8 @@ how far its centre of mass sits from the drive centre, and how much grip each wh
 import mujoco
 import numpy as np
 
-from envs.omni import MODEL_PATH
-from mjxrl.geometry import omni
+from robots import omni
+from robots.omni import MODEL_PATH
 
 BASE_MASS = 11.0  # kg (the MJCF's base)
 GRAVITY = 9.81

@@ -1,15 +1,18 @@
 """Franka Emika Panda kinematics in JAX, from Franka's published modified-DH parameters.
 
-The same numbers build `envs/panda/panda.xml`; `tests/test_panda_model.py` checks MJX's forward
+The same numbers build `robots/panda.xml`; `tests/test_panda_model.py` checks MJX's forward
 kinematics of that model against an independent NumPy DH chain. Everything here is written for one
 joint vector `q: [7]` (rad) and batched with `jax.vmap`.
 """
 
+from pathlib import Path
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+MODEL_PATH = Path(__file__).with_name("panda.xml")  # the MJCF: links, capsules, velocity servos
 
 # Modified DH (a [m], d [m], alpha [rad]) of joints 1..7 and the flange (Craig's convention:
 # T_i = RotX(alpha) TransX(a) RotZ(q_i) TransZ(d)).

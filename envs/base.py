@@ -1,0 +1,134 @@
+"""The env protocol: what mjxrl's generic code (training, evaluation, videos, export) relies on.
+
+An env is a brax `Env` (`reset(rng) -> State`, `step(state, action) -> State`, `observation_size`,
+`action_size`) built on `Task`, which owns the episode's bookkeeping for every env alike:
+
+- the time limit: an episode ends after `episode_length` steps (`info["truncation"]` = 1 then, so
+  agents bootstrap from the true next observation);
+- the return and the step count, kept in `info["episode_return"]` and `info["episode_steps"]`
+  (reset with the episode) and copied into `metrics["return"]`, `metrics["steps"]`;
+- the NaN guard: a step whose observation or reward is not finite ends the episode as truncated, pays
+  no reward and keeps the previous observation, info and metrics (its physics state is never used
+  again: auto-reset replaces it).
+
+A task supplies `task_reset(rng)` and `task_step(state, action)`: the task's own state, observation
+and reward, `done` = its own termination (success, collision; not the time limit) and its metrics.
+It may read `state.info["episode_steps"]` (steps taken before this one). On a step with `done`, the
+task's metrics hold the finished episode's values; `episode_metrics` names those that training logs
+(their mean over the episodes that ended; every metric when it is None).
+
+Optional, with defaults here: `action_scale` (physical units of an action of 1, for export),
+`render_model()` / `markers(info)` / `camera(info)` (videos). An evaluation protocol and planning
+problems are registered with the env (`mjxrl.registry.ENVS.register`), not asked for by `hasattr`.
+"""
+
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+from brax.envs.base import Env, State
+
+
+class Marker(NamedTuple):
+    """A geom drawn into a video frame: MuJoCo geom `kind` (box, sphere, capsule, cylinder), its size
+    (MuJoCo's convention), centre `pos` or, for a capsule, `fromto` (6), and colour."""
+
+    kind: str
+    size: tuple
+    rgba: tuple
+    pos: tuple = (0.0, 0.0, 0.0)
+    fromto: tuple | None = None
+
+
+class Camera(NamedTuple):
+    lookat: tuple = (0.0, 0.0, 0.3)
+    distance: float = 2.0
+    azimuth: float = 140.0
+    elevation: float = -25.0
+
+
+class Task(Env):
+    """Base of every mjxrl env: the protocol above; subclasses implement the `task_*` methods."""
+
+    episode_metrics: tuple[str, ...] | None = None
+
+    # -- what a task implements ------------------------------------------------------------------
+    @property
+    def episode_length(self) -> int:
+        raise NotImplementedError
+
+    def task_reset(self, rng: jax.Array) -> State:
+        raise NotImplementedError
+
+    def task_step(self, state: State, action: jax.Array) -> State:
+        raise NotImplementedError
+
+    # -- optional, with defaults -----------------------------------------------------------------
+    @property
+    def action_scale(self) -> Any:
+        return [1.0] * self.action_size
+
+    def render_model(self):
+        """The `mujoco.MjModel` a video draws (default: the physics model, `self.mj_model`)."""
+        return self.mj_model
+
+    def markers(self, info: dict) -> list[Marker]:
+        """Geoms drawn into every frame of an episode (targets, obstacles, goals) from its `info`."""
+        return []
+
+    def camera(self, info: dict) -> Camera:
+        return Camera()
+
+    def caption(self, metrics: dict) -> str:
+        """One line under a video: the episode's outcome from its final metrics (floats)."""
+        ok = "success" if metrics.get("success", 0) > 0 else "no success"
+        return f"{ok}   return {metrics.get('return', 0.0):.2f}, {int(metrics.get('steps', 0))} steps"
+
+    # -- the bookkeeping, the same for every env -------------------------------------------------
+    def reset(self, rng: jax.Array) -> State:
+        return self.begin(self.task_reset(rng))
+
+    def begin(self, state: State) -> State:
+        """A task's fresh episode state with the bookkeeping added (tasks' own `reset_to` end with this)."""
+        zero = jnp.zeros(())
+        info = {**state.info, "episode_steps": zero, "episode_return": zero, "truncation": zero}
+        metrics = {**state.metrics, "return": zero, "steps": zero}
+        return state.replace(reward=zero, done=zero, info=info, metrics=metrics)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        new = self.task_step(state, action)
+        steps = state.info["episode_steps"] + 1
+        broken = ~(jnp.all(jnp.isfinite(new.obs)) & jnp.isfinite(new.reward))
+        reward = jnp.where(broken, 0.0, new.reward)
+        terminal = (new.done > 0) & ~broken
+        done = terminal | (steps >= self.episode_length) | broken
+        episode_return = state.info["episode_return"] + reward
+        fresh = (new.obs, {**state.info, **new.info}, {**state.metrics, **new.metrics})
+        old = (
+            state.obs,
+            {k: state.info.get(k, v) for k, v in fresh[1].items()},
+            {k: state.metrics.get(k, v) for k, v in fresh[2].items()},
+        )
+        obs, info, metrics = jax.tree.map(lambda o, f: jnp.where(broken, o, f), old, fresh)
+        info = {
+            **info,
+            "episode_steps": steps,
+            "episode_return": episode_return,
+            "truncation": (done & ~terminal).astype(jnp.float32),
+        }
+        metrics = {**metrics, "return": episode_return, "steps": steps}
+        return new.replace(obs=obs, reward=reward, done=done.astype(jnp.float32), metrics=metrics, info=info)
+
+
+class Protocol(NamedTuple):
+    """An env's evaluation protocol, registered with it (`mjxrl.registry.ENVS.register(evaluation=)`).
+
+    evaluate:     (env, act, settings, progress) -> dict of JSON figures; `act(obs [B, D]) -> [B, A]`
+                  is the deterministic policy, `settings` the evaluate command's keys (seed, runs, ...),
+                  `progress(stage, done, total)` a callback for long work (may be None).
+    video_starts: (env, settings, k) -> a batched State of `k` episodes to render.
+    """
+
+    name: str
+    evaluate: Any
+    video_starts: Any

@@ -1,0 +1,111 @@
+"""The thesis' evaluation protocol of the reach task (panda-arm-rl-vs-planners-thesis, section 4.4).
+
+    rho_find    = successes / attempts over `n_configs` configurations x `repeats` runs (thesis: 500 x 10)
+    rho_collide = collisions / episodes over `safety_configs` configurations, one run each (thesis: 1000)
+
+A configuration is what `PandaReach.sample_problem` draws (the target and the obstacles of an
+episode); a run of it starts from its own start walk (the `reset_actions` random actions after home).
+Both come from the fixed `seed`, so every algorithm, and every planner, sees the same configurations.
+The policy acts deterministically. A collision is a step in collision under the shared collision
+model (`robots.collision`); with `env.collision_ends` (the default) an episode has at most one.
+"""
+
+from collections.abc import Callable
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from envs import episodes
+from envs.base import Protocol
+
+
+def configuration_keys(seed: int, n: int, repeats: int) -> tuple[jax.Array, jax.Array]:
+    """(problem keys [n], start keys [n * repeats]) of the rho_find part: run j of configuration i
+    starts from key i * repeats + j. The same for every policy and planner evaluated with `seed`."""
+    key_find = jax.random.split(jax.random.PRNGKey(seed))[0]
+    problem_keys = jax.random.split(jax.random.fold_in(key_find, 0), n)
+    return problem_keys, jax.random.split(jax.random.fold_in(key_find, 1), n * repeats)
+
+
+def configurations(env, seed: int, n: int, repeats: int) -> tuple[dict, jax.Array]:
+    """(problems [n], start keys [n * repeats]) of the rho_find part (see `configuration_keys`)."""
+    problem_keys, start_keys = configuration_keys(seed, n, repeats)
+    return jax.vmap(env.sample_problem)(problem_keys), start_keys
+
+
+def run_problems(env, act, problems: dict, start_keys: jax.Array, batch: int, progress=None) -> dict:
+    """One deterministic episode per (problem, start key), `batch` at a time; final metrics as NumPy."""
+
+    def run(problems, keys):
+        state = jax.vmap(env.reset_to)(problems, keys)
+        return episodes.run(env, lambda obs, _: act(obs), state, keys[0], env.episode_length)[0]
+
+    run = jax.jit(run)
+    n = start_keys.shape[0]
+    parts = []
+    for lo in range(0, n, batch):
+        hi = min(n, lo + batch)
+        part = jax.tree.map(lambda x, lo=lo, hi=hi: x[lo:hi], problems)
+        parts.append(jax.device_get(run(part, start_keys[lo:hi])))
+        if progress is not None:
+            progress(hi, n)
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def evaluate(env, act: Callable, settings: Any, progress=None) -> dict:
+    """rho_find and rho_collide of `act(obs [B, D]) -> [B, A]`, with per-configuration figures.
+
+    `settings`: seed, n_configs, repeats, safety_configs, batch. `progress(stage, done, total)` is
+    called after every batch.
+    """
+    n, r, m = settings.n_configs, settings.repeats, settings.safety_configs
+    report = (lambda stage: lambda d, t: progress(stage, d, t)) if progress else (lambda stage: None)
+    problems, starts = configurations(env, settings.seed, n, r)
+    repeated = jax.tree.map(lambda x: jnp.repeat(x, r, axis=0), problems)
+    find = run_problems(env, act, repeated, starts, settings.batch, report("rho_find episodes"))
+    key_safe = jax.random.split(jax.random.PRNGKey(settings.seed))[1]
+    safe_problems = jax.vmap(env.sample_problem)(jax.random.split(jax.random.fold_in(key_safe, 0), m))
+    safe_starts = jax.random.split(jax.random.fold_in(key_safe, 1), m)
+    safe = run_problems(env, act, safe_problems, safe_starts, settings.batch, report("rho_collide episodes"))
+
+    success = find["success"].reshape(n, r) > 0
+    jd, cd = find["jd"].reshape(n, r), find["cd"].reshape(n, r)
+    found = success.any(1)
+    per_jd = np.where(found, np.sum(jd * success, 1) / np.maximum(success.sum(1), 1), np.nan)
+    per_cd = np.where(found, np.sum(cd * success, 1) / np.maximum(success.sum(1), 1), np.nan)
+    return {
+        "max_speed": env.config.max_speed,
+        "reward": env.config.reward,
+        "n_configs": n,
+        "repeats": r,
+        "safety_configs": m,
+        "rho_find": float(success.mean()),
+        "rho_collide": float(np.mean(safe["collisions"])),
+        "collide_episodes": float(np.mean(safe["collisions"] > 0)),
+        "find_collisions_per_episode": float(np.mean(find["collisions"])),
+        "configs_found": float(found.mean()),
+        "mean_jd_success": float(np.nanmean(per_jd)) if success.any() else None,
+        "mean_cd_success": float(np.nanmean(per_cd)) if success.any() else None,
+        "mean_steps_success": float(find["steps"].reshape(n, r)[success].mean()) if success.any() else None,
+        "per_config": {
+            "success_rate": success.mean(1).tolist(),
+            "mean_jd": nan_none(per_jd),
+            "mean_cd": nan_none(per_cd),
+        },
+    }
+
+
+def video_starts(env, settings: Any, k: int):
+    """The first run of each of the first `k` rho_find configurations (batched State)."""
+    problems, starts = configurations(env, settings.seed, settings.n_configs, settings.repeats)
+    first = jax.tree.map(lambda x: x[:k], problems)
+    return jax.vmap(env.reset_to)(first, starts[: k * settings.repeats : settings.repeats])
+
+
+def nan_none(x: np.ndarray) -> list:
+    return [None if not np.isfinite(v) else float(v) for v in x]
+
+
+PROTOCOL = Protocol("safety", evaluate, video_starts)  # thesis Tables 5.4, 5.5 (and smoothness 5.1-5.3)

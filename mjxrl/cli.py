@@ -1,0 +1,206 @@
+"""One command-line dialect for every command: `python -m mjxrl.CMD [key=value ...]`.
+
+A command declares its keys as a frozen dataclass (defaults, types, a comment per field); `parse`
+turns `key=value` words into an instance, `section.key=value` words into the dataclasses of its
+sections (`planner.*`, `grid.*`, ...), and bad input into one `UsageError` line naming what is
+allowed. `help_text` lists every key with its default and its comment. `main` runs a command's body
+with `--help` and the one-line errors (exit status 2) handled alike.
+
+Values: integers (`100000`, `1e5`, `100_000`), numbers, `true`/`false`, strings, paths, comma lists
+(`planners=rrt,prm`; `none` for an empty one), and `none` for an optional value.
+"""
+
+import dataclasses
+import inspect
+import re
+import sys
+import types
+import typing
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+REQUIRED = object()  # the default of a key that must be given
+
+
+class UsageError(ValueError):
+    """Input a user must change; the message is one line."""
+
+
+def required(help_default: str = "") -> Any:
+    """A dataclass field without default: `parse` refuses a command line that omits it."""
+    return dataclasses.field(default=REQUIRED, metadata={"shown": help_default})
+
+
+def field_help(cls: type) -> dict[str, str]:
+    """{field: its trailing `# comment`} from the source of the dataclass `cls` (empty if none)."""
+    try:
+        source = inspect.getsource(cls)
+    except (OSError, TypeError):
+        return {}
+    out = {}
+    for line in source.splitlines():
+        m = re.match(r"\s+(\w+)\s*:[^#=]+(?:=[^#]*)?#\s*(.*)$", line)
+        if m:
+            out[m.group(1)] = m.group(2).strip()
+    return out
+
+
+def _inner(annotation: Any) -> tuple[Any, bool]:
+    """(the type, whether None is allowed) of an annotation like `int | None`."""
+    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
+        options = [a for a in typing.get_args(annotation) if a is not type(None)]
+        return options[0], len(options) < len(typing.get_args(annotation))
+    return annotation, False
+
+
+def convert(value: Any, annotation: Any, key: str) -> Any:
+    """`value` (a command-line string, or a YAML/hydra scalar) as `annotation`, or a UsageError."""
+    kind, optional = _inner(annotation)
+    if optional and (value is None or (isinstance(value, str) and value.lower() in ("none", "null"))):
+        return None
+    if typing.get_origin(kind) is tuple:
+        if isinstance(value, list | tuple):
+            return tuple(str(v) for v in value)
+        text = str(value)
+        return () if text in ("", "none") else tuple(p for p in text.split(",") if p)
+    if kind is bool:
+        if isinstance(value, bool):
+            return value
+        if isinstance(value, str) and value.lower() in ("true", "false"):
+            return value.lower() == "true"
+        raise UsageError(f"{key} must be true or false, got {value!r}")
+    if kind is int:
+        if isinstance(value, bool):
+            raise UsageError(f"{key} must be an integer, got {value!r}")
+        if isinstance(value, int):
+            return value
+        try:
+            number = float(str(value).replace("_", "")) if not isinstance(value, float) else value
+        except ValueError:
+            raise UsageError(f"{key} must be an integer, got {value!r}") from None
+        if not number.is_integer():
+            raise UsageError(f"{key} must be an integer, got {value!r}")
+        return int(number)
+    if kind is float:
+        if isinstance(value, bool):
+            raise UsageError(f"{key} must be a number, got {value!r}")
+        try:
+            return float(str(value).replace("_", "")) if not isinstance(value, int | float) else float(value)
+        except ValueError:
+            raise UsageError(f"{key} must be a number, got {value!r}") from None
+    if kind is Path:
+        return Path(str(value))
+    if kind is str:
+        if isinstance(value, str):
+            return value
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            return str(value)
+        raise UsageError(f"{key} must be a string, got {value!r}")
+    return value
+
+
+def build(cls: type, values: dict, prefix: str = "") -> Any:
+    """An instance of the frozen dataclass `cls` from `values` (converted key by key); a UsageError
+    names an unknown key, a wrong type, or what `cls.__post_init__` refused."""
+    hints = typing.get_type_hints(cls)
+    allowed = [f.name for f in dataclasses.fields(cls)]
+    unknown = [k for k in values if k not in allowed]
+    if unknown:
+        raise UsageError(f"unknown key '{prefix}{unknown[0]}'; allowed: {', '.join(prefix + a for a in allowed)}")
+    kwargs = {k: convert(v, hints[k], prefix + k) for k, v in values.items()}
+    for f in dataclasses.fields(cls):
+        if f.default is REQUIRED and f.name not in kwargs:
+            shown = f.metadata.get("shown") or "..."
+            raise UsageError(f"{prefix}{f.name}={shown} is required ({field_help(cls).get(f.name, f.name)})")
+    try:
+        return cls(**kwargs)
+    except ValueError as e:
+        raise UsageError(str(e).splitlines()[0]) from None
+
+
+def split(argv: list[str]) -> list[tuple[str, str]]:
+    """`key=value` words as pairs; anything else is a UsageError."""
+    pairs = []
+    for word in argv:
+        key, eq, value = word.partition("=")
+        if not eq or not key:
+            raise UsageError(f"'{word}' is not of the form key=value")
+        pairs.append((key, value))
+    return pairs
+
+
+def parse(spec: type, argv: list[str], sections: dict[str, Any] | None = None) -> tuple[Any, dict[str, Any]]:
+    """(spec instance, {section: instance}) of `key=value` words.
+
+    `sections` maps a prefix to the default instance of its dataclass: `planner.nodes=512` sets the
+    field `nodes` of `sections["planner"]`.
+    """
+    sections = sections or {}
+    own, parts = {}, {name: {} for name in sections}
+    for key, value in split(argv):
+        head, dot, rest = key.partition(".")
+        if dot and head in sections:
+            parts[head][rest] = value
+        elif key in own:
+            raise UsageError(f"{key} is given twice")
+        else:
+            own[key] = value
+    hints = {f.name for f in dataclasses.fields(spec)}
+    unknown = [k for k in own if k not in hints]
+    if unknown:
+        allowed = [f.name + "=..." for f in dataclasses.fields(spec)] + [f"{s}.KEY=..." for s in sections]
+        raise UsageError(f"unknown key '{unknown[0]}'; allowed: {', '.join(allowed)}")
+    args = build(spec, own)
+    built = {}
+    for name, default in sections.items():
+        current = {f.name: getattr(default, f.name) for f in dataclasses.fields(default)}
+        built[name] = build(type(default), {**current, **parts[name]}, f"{name}.")
+    return args, built
+
+
+def _shown(f: dataclasses.Field, default: Any) -> str:
+    if default is REQUIRED:
+        return f.metadata.get("shown") or "(required)"
+    if isinstance(default, tuple):
+        return ",".join(default) or "none"
+    if isinstance(default, bool):
+        return str(default).lower()
+    return "none" if default is None else str(default)
+
+
+def keys_table(cls: type, prefix: str = "", instance: Any = None) -> list[str]:
+    """One line per field of `cls`: `prefix.key=default   comment`."""
+    notes = field_help(cls)
+    lines = []
+    for f in dataclasses.fields(cls):
+        default = getattr(instance, f.name) if instance is not None else f.default
+        if default is dataclasses.MISSING:
+            default = f.default_factory() if f.default_factory is not dataclasses.MISSING else REQUIRED
+        word = f"{prefix}{f.name}={_shown(f, default)}"
+        lines.append(f"  {word:<34} {notes.get(f.name, '')}".rstrip())
+    return lines
+
+
+def help_text(doc: str, spec: type | None = None, sections: dict[str, Any] | None = None) -> str:
+    """A command's `--help`: its docstring, then every key with its default and comment."""
+    lines = [inspect.cleandoc(doc), ""]
+    if spec is not None:
+        lines += ["Keys:", *keys_table(spec)]
+    for name, default in (sections or {}).items():
+        lines += ["", f"{name}.KEY ({type(default).__name__}):", *keys_table(type(default), f"{name}.", default)]
+    return "\n".join(lines)
+
+
+def main(body: Callable[[list[str]], int | None], usage: Callable[[], str], argv: list[str] | None = None) -> int:
+    """Run `body(argv)` as a command: `-h`/`--help` prints `usage()`; a UsageError (or another error a
+    user can act on: a missing file, say) prints one line and returns 2."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if any(a in ("-h", "--help") for a in argv):
+        print(usage())
+        return 0
+    try:
+        return body(argv) or 0
+    except UsageError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2

@@ -1,1 +1,0 @@
-"""Kinematics and collision geometry shared by the environments and the planners."""

@@ -1,0 +1,241 @@
+"""A run directory, and the one way to build, start, resume and load a training run.
+
+`python -m mjxrl.train` writes into `hydra.run.dir=DIR`:
+
+    config.yaml          the resolved configuration (`Config.to_dict`)
+    metrics.csv          one row per training chunk (tensorboard/ holds the same scalars)
+    checkpoints/         orbax checkpoints of the whole training state
+    train_eval.json      the deterministic policy and a uniform random one on the same episodes, at the end
+    learning_curves.png  return and success against env steps and wall time
+    report.md            the run's page
+and `python -m mjxrl.evaluate run=DIR` adds `evaluation.json` / `evaluation.md` (the env's evaluation
+protocol) and `videos/`; `python -m mjxrl.export run=DIR` adds `export/`. Every command and library
+function that reads a run goes through `load` here.
+"""
+
+import dataclasses
+import time
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import yaml
+
+from mjxrl import config, distributed
+from mjxrl.checkpoint import Checkpointer
+from mjxrl.cli import UsageError
+from mjxrl.registry import ALGOS, ENVS
+
+
+@dataclasses.dataclass(frozen=True)
+class RunDir:
+    """The paths of one run directory."""
+
+    path: Path
+
+    def __post_init__(self):
+        object.__setattr__(self, "path", Path(self.path))
+
+    config = property(lambda self: self.path / "config.yaml")
+    metrics = property(lambda self: self.path / "metrics.csv")
+    tensorboard = property(lambda self: self.path / "tensorboard")
+    checkpoints = property(lambda self: self.path / "checkpoints")
+    train_eval = property(lambda self: self.path / "train_eval.json")
+    curves = property(lambda self: self.path / "learning_curves.png")
+    report = property(lambda self: self.path / "report.md")
+    evaluation = property(lambda self: self.path / "evaluation.json")
+    evaluation_md = property(lambda self: self.path / "evaluation.md")
+    videos = property(lambda self: self.path / "videos")
+    export = property(lambda self: self.path / "export")
+
+
+def build(cfg: config.Config):
+    """The environment and the learner a config describes."""
+    env = ENVS.get(cfg.env_name).factory(cfg.env)
+    try:
+        learner = ALGOS.get(cfg.algo_name).factory(cfg.algo, env, network=cfg.run.network)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    return env, learner
+
+
+class Program:
+    """The compiled pieces of one run: for one seed, or vmapped over `seeds` independent seeds."""
+
+    def __init__(self, learner, seeds: int, mesh=None, batch_sizes=()):
+        self.learner, self.seeds = learner, seeds
+        self.init = jax.vmap(learner.init) if seeds > 1 else learner.init
+        self._train: dict[int, object] = {}
+        self.mesh, self.batch_sizes = mesh, set(batch_sizes)
+
+    def place(self, state):
+        """The state on the mesh (split along its batch axes), or as it is on one device."""
+        if self.mesh is None:
+            return state
+        return jax.device_put(state, distributed.shardings(state, self.mesh, self.batch_sizes))
+
+    def keys(self, seed: int) -> jax.Array:
+        """Seed i of a multi-seed run draws what a single run with `seed + i` draws."""
+        if self.seeds == 1:
+            return jax.random.PRNGKey(seed)
+        return jnp.stack([jax.random.PRNGKey(seed + i) for i in range(self.seeds)])
+
+    def template(self, seed: int):
+        """The state's shapes and dtypes (nothing computed)."""
+        return jax.eval_shape(self.init, self.keys(seed))
+
+    def compile(self, state, iterations: int) -> float:
+        """Compile the chunk of `iterations` iterations (once); the seconds it took."""
+        if iterations in self._train:
+            return 0.0
+        tick = time.perf_counter()
+        fn = lambda s: self.learner.train(s, iterations)  # noqa: E731
+        fn = jax.vmap(fn) if self.seeds > 1 else fn
+        if self.mesh is None:
+            self._train[iterations] = jax.jit(fn).lower(state).compile()
+        else:  # one SPMD program; the state keeps its layout from chunk to chunk
+            layout = distributed.shardings(state, self.mesh, self.batch_sizes)
+            self._train[iterations] = (
+                jax.jit(fn, in_shardings=(layout,), out_shardings=(layout, None)).lower(state).compile()
+            )
+        return time.perf_counter() - tick
+
+    def train(self, state, iterations: int):
+        return self._train[iterations](state)
+
+
+# Keys that may differ between a run and its continuation; anything else changes what the saved
+# state means (its shapes, or the experiment it belongs to).
+RESUMABLE = (
+    "algo.total_steps",
+    "algo.num_chunks",
+    "resume",
+    "run_dir",
+    "checkpoint_every",
+    "keep_checkpoints",
+    "devices",
+)
+
+
+def _flat(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[prefix + k] = v
+    return out
+
+
+def check_resumable(saved: dict, cfg: config.Config) -> None:
+    """Refuse (one line, the first key that differs) to continue a run saved with `saved` under `cfg`."""
+    now, then = _flat(cfg.to_dict()), _flat(saved)
+    for key in dict.fromkeys([*then, *now]):
+        if key in RESUMABLE:
+            continue
+        if now.get(key) != then.get(key):
+            raise UsageError(
+                f"cannot resume {cfg.run_dir}: it was trained with {key}={then.get(key)!r}, not {now.get(key)!r}; "
+                f"only {', '.join(k for k in RESUMABLE if '.' in k)} may change on resume"
+            )
+
+
+def checkpoint_steps(directory: Path) -> list[int]:
+    """The env steps of the complete checkpoints in `directory` (orbax names each by its step; a save
+    in progress carries a temporary suffix), without opening any."""
+    directory = Path(directory)
+    if not directory.is_dir():
+        return []
+    return sorted(int(p.name) for p in directory.iterdir() if p.is_dir() and p.name.isdigit())
+
+
+def check_start(cfg: config.Config, steps: list[int]) -> None:
+    """What a directory allows before anything is read or written: a new run needs a directory
+    without checkpoints; `resume=true` needs checkpoints and the same configuration (or a new, empty
+    directory, where the run simply starts)."""
+    where = RunDir(cfg.run_dir)
+    if steps and not cfg.run.resume:
+        raise UsageError(
+            f"{cfg.run_dir} already holds checkpoints (env steps {', '.join(map(str, steps))}); "
+            "pass resume=true to continue that run, or choose another hydra.run.dir"
+        )
+    if not cfg.run.resume:
+        return
+    if not steps:
+        if cfg.run_dir.exists() and any(cfg.run_dir.iterdir()):
+            raise UsageError(
+                f"resume=true but {cfg.run_dir} holds no checkpoint to resume from (is it the run's directory?); "
+                "drop resume=true to start a new run there"
+            )
+        return
+    if where.config.is_file():
+        check_resumable(yaml.safe_load(where.config.read_text()), cfg)
+
+
+def restore(program: Program, checkpointer: Checkpointer, cfg: config.Config):
+    """(state, env steps) of the newest readable checkpoint, its saved config checked again."""
+    restored = checkpointer.restore(program.template(cfg.run.seed))
+    if restored is None:
+        raise UsageError(f"no checkpoint in {checkpointer.directory} could be read back (see the warnings above)")
+    state, meta, step = restored
+    check_resumable(meta["config"], cfg)
+    return state, step
+
+
+class Run(NamedTuple):
+    """A trained run, loaded: its config, env, learner, the state of one seed and its env steps."""
+
+    cfg: config.Config
+    env: Any
+    learner: Any
+    state: Any
+    env_steps: int
+
+    def act(self):
+        """The deterministic policy `obs [B, obs_dim] -> action [B, act_dim]`, jitted (JAX arrays)."""
+        return jax.jit(lambda obs: self.learner.policy(self.state, obs))
+
+
+def read_config(run_dir: Path) -> config.Config:
+    path = RunDir(run_dir).config
+    if not path.is_file():
+        raise UsageError(f"{run_dir} holds no config.yaml; pass the directory of a python -m mjxrl.train run")
+    return config.from_saved(yaml.safe_load(path.read_text()), Path(run_dir))
+
+
+def load(run_dir: Path, seed_index: int = 0) -> Run:
+    """The run in `run_dir` at its newest readable checkpoint, one seed of it."""
+    run_dir = Path(run_dir)
+    cfg = read_config(run_dir)
+    if not 0 <= seed_index < cfg.run.seeds:
+        raise UsageError(f"seed_index must be in [0, {cfg.run.seeds}), got {seed_index}")
+    env, learner = build(cfg)
+    program = Program(learner, cfg.run.seeds)
+    checkpointer = Checkpointer(RunDir(run_dir).checkpoints, keep=cfg.run.keep_checkpoints, create=False)
+    try:
+        restored = checkpointer.restore(program.template(cfg.run.seed))
+    finally:
+        checkpointer.close()
+    if restored is None:
+        raise UsageError(f"no readable checkpoint in {RunDir(run_dir).checkpoints}")
+    state, _, step = restored
+    if cfg.run.seeds > 1:
+        state = jax.tree.map(lambda x: x[seed_index], state)
+    return Run(cfg, env, learner, state, int(step))
+
+
+def load_policy(run_dir, seed_index: int = 0):
+    """The run's deterministic policy (newest checkpoint): `policy(obs [B, obs_dim]) -> action [B, act_dim]`, NumPy."""
+    run = load(Path(run_dir), seed_index)
+    act = run.act()
+    size = run.env.observation_size
+
+    def policy(obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs, np.float32)
+        if obs.ndim != 2 or obs.shape[1] != size:
+            raise ValueError(f"observations must be [B, {size}], got {list(obs.shape)}")
+        return np.asarray(act(jnp.asarray(obs)))
+
+    return policy

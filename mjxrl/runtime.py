@@ -1,0 +1,37 @@
+"""Process-wide settings, made by the entry points (`python -m mjxrl.*`, benchmarks, the test suite).
+
+Importing any library module of the project changes nothing global; a program that uses mjxrl as a
+library calls `configure()` once, before its first JAX computation, to get the same behaviour as the
+commands:
+- on a machine without a GPU plugin, XLA's classic CPU emitters (its fusion emitters compile MJX's
+  kinematics into kernels three orders of magnitude slower: 1.7 s against 1 ms for 64 Panda arms);
+- full float32 matrix products ("highest"): TF32 on recent NVIDIA GPUs perturbs MJX's dynamics and
+  has broken MJX training; the networks are small enough that the cost is negligible;
+- with `MJXRL_DISTRIBUTED=1`, `jax.distributed.initialize()` for runs over several hosts (the
+  coordinator from JAX_COORDINATOR_ADDRESS, JAX_NUM_PROCESSES and JAX_PROCESS_ID, or a cluster's own
+  variables, which jax detects).
+"""
+
+import importlib.util
+import os
+
+_CPU_FLAG = "--xla_cpu_use_fusion_emitters=false"
+_GPU_PLUGINS = ("jax_cuda12_plugin", "jax_cuda13_plugin", "jax_rocm7_plugin")
+_done = False
+
+
+def configure() -> None:
+    """Apply the settings above (once; later calls do nothing)."""
+    global _done
+    if _done:
+        return
+    _done = True
+    if not any(importlib.util.find_spec(p) for p in _GPU_PLUGINS):
+        flags = os.environ.get("XLA_FLAGS", "")
+        if _CPU_FLAG.split("=")[0] not in flags:
+            os.environ["XLA_FLAGS"] = (flags + " " + _CPU_FLAG).strip()
+    import jax
+
+    if os.environ.get("MJXRL_DISTRIBUTED") == "1":
+        jax.distributed.initialize()
+    jax.config.update("jax_default_matmul_precision", "highest")
