@@ -73,7 +73,7 @@ def run_pair(env_name: str, algo: str, args, scale: dict, out: Path) -> dict:
     cfg = config.load(overrides)
     env, learner = runs.build(cfg)
     train.run(cfg, env, learner)
-    # the safety table needs no planners (smoothness is benchmarks/planners.py's and the evaluate CLI's)
+    # the safety table needs no planners (smoothness is benchmarks/planners_vs_ompl.py's and the evaluate CLI's)
     result = evaluate.evaluate_run(evaluate.EvaluateArgs(run=run_dir, planners=(), **scale["eval"]))
     (run_dir / "evaluation.md").write_text(tables.markdown(result))
     row = {k: result[k] for k in ROW_KEYS}

@@ -1,6 +1,6 @@
 """Our batched planners against OMPL on the same problems: success, time, throughput, path length.
 
-    python benchmarks/planners.py [--sets panda panda_cuboid ...] [--n 1024] [--n-ompl 32]
+    python benchmarks/planners_vs_ompl.py [--sets panda panda_cuboid ...] [--n 1024] [--n-ompl 32]
                                   [--time-limit 1.0] [--workers 8] [--out DIR] [--name planners]
 
 Problem sets: `panda` (the thesis' random configurations) and the five obstacle scenes, `n` problems
