@@ -28,6 +28,11 @@ class Method(NamedTuple):
     act: Callable[[Any, jax.Array], jax.Array]  # deterministic action (learning, obs [B, O]) -> [B, A]
 
 
+def bind(setup: Any, init, explore, update, act) -> Method:
+    """A method's functions of (setup, ...) with its setup (networks, optimisers, config) bound."""
+    return Method(*(functools.partial(f, setup) for f in (init, explore, update, act)))
+
+
 def check_config(cfg: Any) -> None:
     """The checks every off-policy config needs (the loop's own keys); ValueError names the key."""
     for name in ("total_steps", "num_envs", "grad_updates_per_step", "batch_size", "buffer_size", "num_chunks"):

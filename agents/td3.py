@@ -8,7 +8,6 @@ defaults, not a second implementation. Both run in the shared off-policy loop (`
 """
 
 import dataclasses
-import functools
 from typing import Any, NamedTuple
 
 import flax.linen as nn
@@ -196,10 +195,4 @@ def make(cfg: TD3Config, env: Env, network: str = "default") -> Learner:
         observation_size=env.observation_size,
         action_size=env.action_size,
     )
-    method = off_policy.Method(
-        init=functools.partial(_init_learning, setup),
-        explore=functools.partial(_explore, setup),
-        update=functools.partial(_gradient_step, setup),
-        act=functools.partial(_act, setup),
-    )
-    return off_policy.make(cfg, env, method)
+    return off_policy.make(cfg, env, off_policy.bind(setup, _init_learning, _explore, _gradient_step, _act))

@@ -61,3 +61,12 @@ def write(name: str, record: dict, out_dir: Path | None = None) -> Path:
     path = out_dir / f"{name}.json"
     path.write_text(json.dumps(record, indent=2) + "\n")
     return path
+
+
+def require(module: str, extra: str, why: str) -> None:
+    """Exit with one line (status 2) when an optional package a benchmark needs is not installed."""
+    import importlib.util
+
+    if importlib.util.find_spec(module) is None:
+        print(f"error: {why} needs the package '{module}': pip install -e '.[{extra}]'", file=sys.stderr)
+        sys.exit(2)

@@ -39,7 +39,7 @@ runtime.configure()  # before any JAX computation: XLA flags, matmul precision
 # isort: split
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
-from common import header, write  # noqa: E402
+from common import header, require, write  # noqa: E402
 from numpy_collision import model_constants  # noqa: E402
 from ompl_peer import CHECKER, solve_set  # noqa: E402
 from ompl_peer import PLANNERS as OMPL_PLANNERS  # noqa: E402
@@ -147,6 +147,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.n < 1 or not 0 <= args.n_ompl <= args.n or args.workers < 1 or args.time_limit <= 0:
         parser.error("need --n >= 1, 0 <= --n-ompl <= --n, --workers >= 1, --time-limit > 0")
+    if args.n_ompl:
+        require("ompl", "bench", "the OMPL peer (--n-ompl 0 runs ours alone)")
     cfg = PlannerConfig()
     record = header(args.name)
     record["ompl_checker"] = CHECKER

@@ -65,6 +65,10 @@ class Task(Env):
 
     # -- optional, with defaults -----------------------------------------------------------------
     @property
+    def backend(self) -> str:
+        return "mjx"
+
+    @property
     def action_scale(self) -> Any:
         return [1.0] * self.action_size
 

@@ -252,7 +252,7 @@ def _observation_layout(env) -> str:
 def write(fn, env, fmt: str, out: Path) -> tuple[list[str], float, np.ndarray]:
     """Export `fn(obs) -> action` of `env` into `out` as `fmt`; (files, max difference from JAX, action scale)."""
     program, consts = trace(fn, env.observation_size)
-    scale = np.asarray(getattr(env, "action_scale", np.ones(env.action_size)), np.float32)
+    scale = np.asarray(env.action_scale, np.float32)
     add_command(program, consts, scale)
     consts = prune(program, consts)
     rng = np.random.default_rng(0)

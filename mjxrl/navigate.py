@@ -203,6 +203,12 @@ def navigate(m: maps.Map, act, env, starts, goals, hidden, cfg, sensing, max_pri
     }
 
 
+def driven_poses(run: dict) -> np.ndarray:
+    """The poses [T, 3] a run drove through: up to the first one in an occupied cell, where it had one."""
+    poses = np.array(run["poses"])
+    return poses if run.get("collision_at") is None else poses[: run["collision_at"] + 1]
+
+
 def plot(m: maps.Map, run: dict, path: Path) -> None:
     """A top-down view of one run: walls, the hidden obstacles, the path taken, start and goal."""
     import matplotlib
@@ -217,9 +223,8 @@ def plot(m: maps.Map, run: dict, path: Path) -> None:
     for r, c in run["hidden"]:
         x, y = maps.cell_center(m, (r, c))
         ax.add_patch(plt.Rectangle((x - m.cell / 2, y - m.cell / 2), m.cell, m.cell, color="tab:red", alpha=0.7))
-    poses = np.array(run["poses"])
     hit = run.get("collision_at")
-    driven = poses if hit is None else poses[: hit + 1]
+    driven = driven_poses(run)
     ax.plot(driven[:, 0], driven[:, 1], "-", color="tab:blue", lw=1.5, label="base")
     ends = np.array([maps.cell_center(m, tuple(c)) for c in run["cells"]])
     ax.plot(ends[:, 0], ends[:, 1], "x", color="goldenrod", ms=8, mew=2, label="after each primitive")
@@ -274,9 +279,7 @@ def video(m: maps.Map, env, run: dict, path: Path, fps: int = 10) -> None:
     markers.append(Marker("cylinder", (0.1, 0.002, 0.0), (0.1, 0.7, 0.2, 1), (gx, gy, 0.002)))
     center = (m.origin[0] + w * m.cell / 2, m.origin[1] + h * m.cell / 2, 0.0)
     camera = Camera(lookat=center, distance=1.2 * max(w, h) * m.cell, azimuth=90.0, elevation=-60.0)
-    poses = np.array(run["poses"])
-    if run.get("collision_at") is not None:
-        poses = poses[: run["collision_at"] + 1]
+    poses = driven_poses(run)
     summary = f"{run['outcome']} ({len(run['primitives'])} primitives, {run['replans']} replans)"
     captions = [f"t = {k * env.dt:5.1f} s   {summary}" for k in range(len(poses))]
     media.write_gif(env.render_model(), poses, camera, captions, path, markers, fps=fps, fill=(0, 0, 0))

@@ -7,6 +7,9 @@ commands:
   kinematics into kernels three orders of magnitude slower: 1.7 s against 1 ms for 64 Panda arms);
 - full float32 matrix products ("highest"): TF32 on recent NVIDIA GPUs perturbs MJX's dynamics and
   has broken MJX training; the networks are small enough that the cost is negligible;
+- JAX's persistent compilation cache in `MJXRL_CACHE_DIR` (default `~/.cache/mjxrl/jax`; `none` turns
+  it off): a program compiled once (a training chunk, a planner, an evaluation) loads from disk in the
+  next process instead of compiling again;
 - with `MJXRL_DISTRIBUTED=1`, `jax.distributed.initialize()` for runs over several hosts (the
   coordinator from JAX_COORDINATOR_ADDRESS, JAX_NUM_PROCESSES and JAX_PROCESS_ID, or a cluster's own
   variables, which jax detects).
@@ -14,6 +17,7 @@ commands:
 
 import importlib.util
 import os
+from pathlib import Path
 
 _CPU_FLAG = "--xla_cpu_use_fusion_emitters=false"
 _GPU_PLUGINS = ("jax_cuda12_plugin", "jax_cuda13_plugin", "jax_rocm7_plugin")
@@ -32,6 +36,10 @@ def configure() -> None:
             os.environ["XLA_FLAGS"] = (flags + " " + _CPU_FLAG).strip()
     import jax
 
+    cache = os.environ.get("MJXRL_CACHE_DIR", str(Path.home() / ".cache" / "mjxrl" / "jax"))
+    if cache.lower() != "none":
+        jax.config.update("jax_compilation_cache_dir", cache)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     if os.environ.get("MJXRL_DISTRIBUTED") == "1":
         jax.distributed.initialize()
     jax.config.update("jax_default_matmul_precision", "highest")

@@ -1,11 +1,23 @@
 """Shared, compiled-once pieces of the test suite."""
 
+import atexit
+import os
+import shutil
+import tempfile
+
+# Videos render headless through EGL (Mesa's on a CPU machine); set before mujoco is first imported.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 import jax
 import pytest
 
 from mjxrl import runtime
 
-runtime.configure()  # the commands' settings: XLA CPU flags, full float32 matmuls
+# A compilation cache of this session only (the suite's time is that of a cold start), shared with
+# the commands the tests start as subprocesses, which compile many of the same programs.
+os.environ["MJXRL_CACHE_DIR"] = tempfile.mkdtemp(prefix="mjxrl-test-cache-")
+atexit.register(shutil.rmtree, os.environ["MJXRL_CACHE_DIR"], True)
+runtime.configure()  # the commands' settings: XLA CPU flags, full float32 matmuls, that cache
 from envs.panda.reach import PandaReach, ReachConfig  # noqa: E402
 
 
@@ -20,25 +32,42 @@ def reach_fns(reach_env):
     return jax.jit(jax.vmap(reach_env.reset)), jax.jit(jax.vmap(reach_env.step))
 
 
+# The smallest runs that still cut training into two chunks (checkpoints, curves, resume checks).
+TINY_OMNI = [
+    "env=omni_primitive",
+    "algo=ppo",
+    "algo.num_envs=8",
+    "algo.unroll_length=10",
+    "algo.num_minibatches=2",
+    "algo.total_steps=160",
+    "algo.num_chunks=2",
+    "eval_episodes=4",
+]
+TINY_PANDA = ["env=panda", "algo=sac", "algo.num_envs=4", "algo.learning_starts=32", "algo.batch_size=16"]
+TINY_PANDA += ["algo.grad_updates_per_step=1", "algo.total_steps=64", "algo.num_chunks=2", "network=thesis"]
+TINY_PANDA += ["eval_episodes=4"]
+
+
+def _train(run_dir, overrides):
+    from mjxrl import config, runs, train
+
+    cfg = config.load([*overrides, f"hydra.run.dir={run_dir}"])
+    train.run(cfg, *runs.build(cfg))
+    return run_dir
+
+
+@pytest.fixture(scope="session")
+def tiny_omni_overrides() -> list[str]:
+    return list(TINY_OMNI)
+
+
 @pytest.fixture(scope="session")
 def tiny_omni_run(tmp_path_factory):
     """A PPO run on env=omni_primitive of 160 steps (two chunks), trained once per session."""
-    from mjxrl import config, runs, train
+    return _train(tmp_path_factory.mktemp("omni_run"), TINY_OMNI)
 
-    run_dir = tmp_path_factory.mktemp("omni_run")
-    cfg = config.load(
-        [
-            "env=omni_primitive",
-            "algo=ppo",
-            "algo.num_envs=8",
-            "algo.unroll_length=10",
-            "algo.num_minibatches=2",
-            "algo.total_steps=160",
-            "algo.num_chunks=2",
-            "eval_episodes=4",
-            f"hydra.run.dir={run_dir}",
-        ]
-    )
-    env, learner = runs.build(cfg)
-    train.run(cfg, env, learner)
-    return run_dir
+
+@pytest.fixture(scope="session")
+def tiny_panda_run(tmp_path_factory):
+    """A SAC run on env=panda of 64 steps (two chunks), trained once per session."""
+    return _train(tmp_path_factory.mktemp("panda_run"), TINY_PANDA)

@@ -39,7 +39,7 @@ def test_algorithm_learns_easy_reach(name, easy_env, random_success):
     learner = make(cfg, easy_env)
     state = jax.jit(learner.init)(jax.random.PRNGKey(0))
     state, metrics = jax.jit(learner.train, static_argnums=1)(state, learner.iterations)
-    assert all(np.isfinite(float(v)) for v in metrics.values()), metrics
+    assert all(np.isfinite(float(v)) for v in jax.tree.leaves(metrics)), metrics
     run = jax.jit(lambda s, k: evaluate(easy_env, lambda obs, _: learner.policy(s, obs), k, 128))
     ours = float(np.mean(run(state, jax.random.PRNGKey(123))["success"]))
     assert ours >= 2 * random_success and ours >= random_success + 0.25, (name, ours, random_success)

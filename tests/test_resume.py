@@ -69,8 +69,12 @@ def _check_run_directory(run_dir: Path, progress: str) -> None:
     assert [int(r["env_steps"]) for r in rows] == list(range(40, 641, 40))
     assert {"env_steps", "wall_time", "steps_per_second", "return", "success_rate", "critic_loss"} <= set(rows[0])
     assert {"success_rate_std", "success_rate_seed0", "success_rate_seed1", "return_seed1"} <= set(rows[0])
-    mean = (float(rows[-1]["return_seed0"]) + float(rows[-1]["return_seed1"])) / 2
-    assert float(rows[-1]["return"]) == pytest.approx(mean, rel=1e-6)
+    # episode means are over the episodes that ended in a chunk: empty where none did (50-step episodes,
+    # 10 steps a chunk), the mean over seeds of those that have one
+    both = [r for r in rows if r["return_seed0"] and r["return_seed1"]]
+    assert both and any(not r["return_seed0"] for r in rows)
+    mean = (float(both[-1]["return_seed0"]) + float(both[-1]["return_seed1"])) / 2
+    assert float(both[-1]["return"]) == pytest.approx(mean, rel=1e-6)
     assert list((run_dir / "tensorboard").glob("events.out.tfevents.*"))
     assert _saved_steps(run_dir) == [600, 640]  # keep_checkpoints=2
     result = json.loads((run_dir / "train_eval.json").read_text())

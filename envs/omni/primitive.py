@@ -133,10 +133,6 @@ class OmniPrimitive(Task):
         return 3
 
     @property
-    def backend(self) -> str:
-        return "mjx"
-
-    @property
     def action_scale(self):
         """Wheel speed (rad/s) of an action of 1."""
         return [omni.MAX_WHEEL_SPEED] * 3

@@ -35,20 +35,29 @@ def configurations(env, seed: int, n: int, repeats: int) -> tuple[dict, jax.Arra
     return jax.vmap(env.sample_problem)(problem_keys), start_keys
 
 
-def run_problems(env, act, problems: dict, start_keys: jax.Array, batch: int, progress=None) -> dict:
-    """One deterministic episode per (problem, start key), `batch` at a time; final metrics as NumPy."""
+def runner(env, act: Callable):
+    """Jitted (problems [B], start keys [B]) -> final metrics [B] of one deterministic episode each."""
 
     def run(problems, keys):
         state = jax.vmap(env.reset_to)(problems, keys)
         return episodes.run(env, lambda obs, _: act(obs), state, keys[0], env.episode_length)[0]
 
-    run = jax.jit(run)
+    return jax.jit(run)
+
+
+def run_problems(run, problems: dict, start_keys: jax.Array, size: int, progress=None) -> dict:
+    """`run` (from `runner`) on every (problem, start key), `size` at a time; final metrics as NumPy.
+
+    Every call has the batch size `size` (a short one padded by repeating entries), so the episode
+    runner compiles once for a whole evaluation."""
     n = start_keys.shape[0]
     parts = []
-    for lo in range(0, n, batch):
-        hi = min(n, lo + batch)
-        part = jax.tree.map(lambda x, lo=lo, hi=hi: x[lo:hi], problems)
-        parts.append(jax.device_get(run(part, start_keys[lo:hi])))
+    for lo in range(0, n, size):
+        hi = min(n, lo + size)
+        index = jnp.arange(lo, lo + size) % n if hi - lo < size else jnp.arange(lo, hi)
+        part = jax.tree.map(lambda x, index=index: x[index], problems)
+        out = jax.device_get(run(part, start_keys[index]))
+        parts.append({k: v[: hi - lo] for k, v in out.items()})
         if progress is not None:
             progress(hi, n)
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
@@ -64,11 +73,12 @@ def evaluate(env, act: Callable, settings: Any, progress=None) -> dict:
     report = (lambda stage: lambda d, t: progress(stage, d, t)) if progress else (lambda stage: None)
     problems, starts = configurations(env, settings.seed, n, r)
     repeated = jax.tree.map(lambda x: jnp.repeat(x, r, axis=0), problems)
-    find = run_problems(env, act, repeated, starts, settings.batch, report("rho_find episodes"))
+    run, size = runner(env, act), min(settings.batch, max(n * r, m))
+    find = run_problems(run, repeated, starts, size, report("rho_find episodes"))
     key_safe = jax.random.split(jax.random.PRNGKey(settings.seed))[1]
     safe_problems = jax.vmap(env.sample_problem)(jax.random.split(jax.random.fold_in(key_safe, 0), m))
     safe_starts = jax.random.split(jax.random.fold_in(key_safe, 1), m)
-    safe = run_problems(env, act, safe_problems, safe_starts, settings.batch, report("rho_collide episodes"))
+    safe = run_problems(run, safe_problems, safe_starts, size, report("rho_collide episodes"))
 
     success = find["success"].reshape(n, r) > 0
     jd, cd = find["jd"].reshape(n, r), find["cd"].reshape(n, r)

@@ -146,10 +146,6 @@ class PandaReach(Task):
         return 7
 
     @property
-    def backend(self) -> str:
-        return "mjx"
-
-    @property
     def action_scale(self):
         """Joint velocity (rad/s) of an action of 1: the command is clipped action x this."""
         return self.config.max_speed * panda.VEL_LIMIT

@@ -1,0 +1,309 @@
+"""What a new user meets in the first hour: each surprise once found, and the behaviour that replaced it."""
+
+import csv
+import dataclasses
+import json
+import math
+import re
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import yaml
+
+from agents import rollout
+from envs.brax_env import BraxConfig, BraxEnv
+from envs.omni.primitive import OmniPrimitive, PrimitiveConfig
+from envs.panda.reach import PandaReach, ReachConfig
+from mjxrl import cli, config, evaluate, logger, navigate, plan, plot, runs, train
+from planners import grid_vi, maps
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _one_line_error(capsys, expected: str) -> str:
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and err.startswith("error: ") and expected in err, err
+    return err
+
+
+# 1. resume=true checks the saved configuration before restoring anything ----------------------
+
+
+@pytest.mark.parametrize(
+    "change, key",
+    [
+        (["algo.num_envs=16"], "algo.num_envs=8, not 16"),
+        (["algo=sac"], "algo.name='ppo', not 'sac'"),
+        (["env=panda", "algo=ppo"], "env.name='omni_primitive', not 'panda'"),
+    ],
+)
+def test_resume_with_another_config_names_the_key(tiny_omni_run, tiny_omni_overrides, change, key, capsys):
+    base = (
+        tiny_omni_overrides if change[0].startswith("algo.") else ["eval_episodes=4", "env=omni_primitive", "algo=ppo"]
+    )
+    argv = [a for a in base if a.split("=")[0] not in {c.split("=")[0] for c in change}] + change
+    assert train.main([*argv, "resume=true", f"hydra.run.dir={tiny_omni_run}"]) == 2
+    err = _one_line_error(capsys, key)
+    assert "cannot resume" in err and "Traceback" not in err
+
+
+def test_resume_without_checkpoints_refuses_a_used_directory(tmp_path, tiny_omni_overrides, capsys):
+    used = tmp_path / "typo"
+    used.mkdir()
+    (used / "notes.txt").write_text("not a run\n")
+    assert train.main([*tiny_omni_overrides, "resume=true", f"hydra.run.dir={used}"]) == 2
+    _one_line_error(capsys, "holds no checkpoint to resume from")
+    assert not (used / "checkpoints").exists() and not (used / "config.yaml").exists()
+    # a new, empty directory is where a first run of a resumable job starts
+    fresh = config.load([*tiny_omni_overrides, "resume=true", f"hydra.run.dir={tmp_path / 'new'}"])
+    runs.check_start(fresh, [])
+
+
+# 2. what the README's first commands promise is installed by them --------------------------------
+
+
+def test_the_plain_install_brings_what_every_command_uses():
+    deps = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
+    names = {re.split(r"[<>=\[ ]", d)[0].lower() for d in deps}
+    # learning curves and reports (every run), ONNX export, videos and navigation plots, TMP-RL
+    assert {"matplotlib", "pillow", "onnx", "onnxruntime", "clingo"} <= names
+    assert "chex" not in names
+
+
+def test_a_missing_optional_package_is_one_line_naming_the_extra():
+    pytest.importorskip("numba")  # the OMPL checker's compiler; without it the script is not reached
+    if __import__("importlib").util.find_spec("ompl") is not None:
+        pytest.skip("OMPL is installed here")
+    out = subprocess.run(
+        [sys.executable, "benchmarks/planners_vs_ompl.py", "--n", "2", "--n-ompl", "1"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert out.returncode == 2 and out.stderr.strip().count("\n") == 0, out.stderr
+    assert "pip install -e '.[bench]'" in out.stderr
+
+
+# 3. a navigation that ends in a collision shows where ---------------------------------------------
+
+
+def test_a_collision_is_drawn_where_it_happened(tmp_path):
+    m = maps.load(ROOT / "envs" / "omni" / "maps" / "lab.txt")
+    env = OmniPrimitive(PrimitiveConfig(ctrl_dt=0.5, max_steps=4))
+
+    def swerve(obs):  # drives sideways whatever the primitive asks: into the map's edge
+        return jnp.broadcast_to(jnp.array([1.0, -1.0, 0.0]), (obs.shape[0], 3))
+
+    starts, goals = np.array([[0, 17]]), np.array([[8, 0]])
+    hidden = np.zeros((1, *m.occupied.shape), bool)
+    res = navigate.navigate(m, swerve, env, starts, goals, hidden, grid_vi.GridConfig(), 1.25, 10)
+    run = res["per_run"][0]
+    assert run["outcome"] == "collision" and run["time_to_goal_s"] is None
+    driven = navigate.driven_poses(run)
+    assert len(driven) == run["collision_at"] + 1 <= len(run["poses"])
+    h, w = m.occupied.shape
+    cells = [maps.world_to_cell(m, (x, y)) for x, y, _ in driven]
+    last = cells[-1]
+    assert not (0 <= last[0] < h and 0 <= last[1] < w) or m.occupied[last], "the drawn path ends in the collision"
+    assert all(0 <= r < h and 0 <= c < w and not m.occupied[r, c] for r, c in cells[:-1]), "and is free before it"
+    navigate.plot(m, run, tmp_path / "nav.png")
+    assert (tmp_path / "nav.png").stat().st_size > 10_000
+
+
+# 4. the minimum budget is said right, and 1e5 is an integer ---------------------------------------
+
+
+def test_the_minimum_budget_hint_is_the_real_minimum(capsys):
+    assert train.main(["algo.total_steps=100"]) == 2
+    err = _one_line_error(capsys, "need algo.total_steps >= ")
+    needed = int(re.search(r">= (\d+)", err).group(1))
+    assert needed == 2_000 + 16  # learning_starts + num_envs
+    runs.build(config.load([f"algo.total_steps={needed}"]))  # enough
+    assert train.main([f"algo.total_steps={needed - 1}"]) == 2
+    _one_line_error(capsys, f">= {needed}")
+    assert config.load(["algo.total_steps=1e5"]).algo.total_steps == 100_000
+    assert cli.convert("100_000", int, "k") == 100_000
+    with pytest.raises(cli.UsageError, match="must be an integer"):
+        cli.convert("1.25", int, "algo.total_steps")
+
+
+# 5. long work says what it is doing, with a rate and the time left --------------------------------
+
+
+def test_progress_says_compiling_then_a_rate_and_an_eta_in_80_columns(capsys):
+    display = train.Display(199_760)
+    display.stage("compiling")
+    row = {"env_steps": 9_988, "steps_per_second": 12_345.6, "return": -3.21, "success_rate": 0.5}
+    display.update(row, 123.4)
+    display.update({**row, "env_steps": 19_976, "return": float("nan")}, 61.0)
+    display.close()
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0] == "compiling ..."
+    assert lines[1] == "steps 10k/200k 12,346/s ret -3.21 succ 0.50 ETA 0:02:03"
+    assert lines[2].endswith("ret - succ 0.50 ETA 0:01:01")
+    assert max(len(line) for line in lines) <= 80
+
+
+def test_evaluate_reports_its_stages_and_counts_the_planners_in_its_time(tiny_panda_run, capsys):
+    out = tiny_panda_run / "eval" / "first.json"
+    args = ["n_configs=4", "repeats=2", "safety_configs=4", "planners=rrt", "planner.nodes=64", "planner.max_iters=64"]
+    args += ["planner.ik_seeds=8", "planner.goals=2", "planner.path_capacity=16", "planner.shortcut_tries=0"]
+    assert evaluate.main([f"run={tiny_panda_run}", *args, f"out={out}"]) == 0
+    err = capsys.readouterr().err
+    for stage in ("rho_find episodes: 8/8", "rho_collide episodes: 4/4", "rrt planning: 4/4"):
+        assert stage in err, err
+    result = json.loads(out.read_text())
+    assert result["seconds"] >= result["smoothness"]["seconds"] > 0
+    # 7. a second evaluation does not silently replace the first
+    assert evaluate.main([f"run={tiny_panda_run}", *args, f"out={out}"]) == 2
+    _one_line_error(capsys, "exists already; pass overwrite=true")
+    again = [a for a in args if not a.startswith("planners=")] + ["planners=none", "overwrite=true"]
+    assert evaluate.main([f"run={tiny_panda_run}", *again, f"out={out}"]) == 0
+    assert "smoothness" not in json.loads(out.read_text())
+
+
+# 6. a chunk in which no episode ended logs nothing, not zero --------------------------------------
+
+
+def test_a_chunk_without_finished_episodes_logs_a_gap(tmp_path):
+    metrics = {"episodes": jnp.zeros(5), "episode": {"return": jnp.zeros(5), "success": jnp.zeros(5)}, "q": jnp.ones(5)}
+    summary = rollout.summarise(metrics)
+    assert math.isnan(float(summary["episode"]["return"])) and float(summary["q"]) == 1.0
+    row = {"env_steps": 10, "wall_time": 1.0, "steps_per_second": 5.0, **train._row(summary, 1)}
+    assert math.isnan(row["return"]) and math.isnan(row["success_rate"])
+    log = logger.RunLogger(tmp_path / "metrics.csv", tmp_path / "tb")
+    log.log(row)
+    log.log({**row, "env_steps": 20, "return": -1.5, "success_rate": 0.25})
+    log.close()
+    rows = list(csv.DictReader((tmp_path / "metrics.csv").open()))
+    assert rows[0]["return"] == "" and rows[1]["return"] == "-1.5"
+    read = plot.read_metrics(tmp_path)
+    assert math.isnan(read["return"][0]) and read["return"][1] == -1.5
+
+
+# 7. the rest: an unreachable goal, examples that work, nothing suggested that is not there ---------
+
+
+def test_plan_grid_with_an_unreachable_goal_says_so_and_exits_1(tmp_path, capsys):
+    closed = tmp_path / "closed.txt"
+    closed.write_text("#####\n#S..#\n#####\n#..G#\n#####\n")
+    assert plan.main(["grid", f"map={closed}"]) == 1
+    captured = capsys.readouterr()
+    assert "cannot be reached" in captured.err and len(captured.err.strip().splitlines()) == 1
+    record = json.loads(captured.out.strip().splitlines()[-1])
+    assert record["reached"] is False and record["path"] == [[1, 1]] and record["primitives"] == []
+
+
+def test_every_example_in_plan_help_parses(capsys):
+    assert plan.main(["--help"]) == 0
+    text = capsys.readouterr().out
+    examples = re.findall(r"python -m mjxrl\.plan (panda|grid) ([^\n`]*)", text)
+    assert len([e for e in examples if e[1].strip() and "key=value" not in e[1]]) >= 3
+    for family, words in examples:
+        if "key=value" in words:
+            continue
+        spec, sections = (
+            (plan.PandaArgs, {"planner": plan.PlannerConfig()})
+            if family == "panda"
+            else (plan.GridArgs, {"grid": grid_vi.GridConfig()})
+        )
+        cli.parse(spec, words.split(), sections)  # raises on a key that is not this family's
+
+
+def test_no_command_the_docs_suggest_is_missing():
+    readme = (ROOT / "README.md").read_text()
+    for line in readme.splitlines():
+        if "tensorboard --logdir" in line:
+            assert "pip install tensorboard" in readme, "TensorBoard is not a dependency: say how to get it"
+
+
+# 8. the logged return is each episode's own, after auto-resets, for every env ---------------------
+
+
+def _envs():
+    return {
+        "panda": PandaReach(ReachConfig(max_steps=5, collision_ends=False)),
+        "omni_primitive": OmniPrimitive(PrimitiveConfig(ctrl_dt=0.1, max_steps=3)),
+        "brax": BraxEnv(BraxConfig(env_name="inverted_pendulum", episode_length=7)),
+    }
+
+
+@pytest.mark.parametrize("name", ["panda", "omni_primitive", "brax"])
+def test_the_logged_return_is_the_episode_return_after_auto_resets(name):
+    env = _envs()[name]
+    n, steps = 4, 3 * env.episode_length + 2
+
+    def body(state, key):
+        key_act, key_reset = jax.random.split(key)
+        action = jax.random.uniform(key_act, (n, env.action_size), minval=-1.0, maxval=1.0)
+        state, transition = rollout.step(env, state, action, key_reset)
+        return state, (transition.reward, transition.done, state.metrics["return"], rollout.episode_sums(env, state))
+
+    state = rollout.reset(env, jax.random.PRNGKey(0), n)
+    _, (reward, done, logged, sums) = jax.jit(
+        lambda s: jax.lax.scan(body, s, jax.random.split(jax.random.PRNGKey(1), steps))
+    )(state)
+    reward, done, logged = np.asarray(reward), np.asarray(done) > 0, np.asarray(logged)
+    running, finished = np.zeros(n), []
+    for t in range(steps):
+        running += reward[t]
+        for i in np.nonzero(done[t])[0]:
+            assert logged[t, i] == pytest.approx(running[i], rel=1e-5, abs=1e-5), (name, t, i)
+            finished.append(running[i])
+            running[i] = 0.0
+    assert len(finished) >= n * 2, "episodes ended and restarted"
+    assert float(np.sum(np.asarray(sums["episode"]["return"]))) == pytest.approx(sum(finished), rel=1e-4, abs=1e-4)
+    assert float(np.sum(np.asarray(sums["episodes"]))) == len(finished)
+
+
+def test_every_command_has_help_listing_its_keys_with_defaults(capsys):
+    from mjxrl import export
+
+    for main, keys in (
+        (train.main, ["seed=0", "algo.total_steps=200000", "env.max_speed=0.2", "hydra.run.dir="]),
+        (evaluate.main, ["run=DIR", "n_configs=500", "planner.nodes=1024"]),
+        (export.main, ["format=onnx", "seed_index=0"]),
+        (plan.main, ["planner=rrtc", "map=FILE", "grid.discount=0.95"]),
+        (navigate.main, ["variant=no_payload", "sensing=1.25", "grid.slip=0.0"]),
+        (plot.main, ["runs=DIR[,DIR...]", "labels=none"]),
+    ):
+        assert main(["--help"]) == 0
+        text = capsys.readouterr().out
+        for key in keys:
+            assert key in text, (main.__module__, key)
+
+
+def test_multirun_sweeps_every_combination(tmp_path, tiny_omni_overrides, capsys):
+    assert train.sweep(["algo=sac,td3", "seed=0,1"]) == [
+        ["algo=sac", "seed=0"],
+        ["algo=sac", "seed=1"],
+        ["algo=td3", "seed=0"],
+        ["algo=td3", "seed=1"],
+    ]
+    sweep = tmp_path / "sweep"
+    assert train.main(["-m", *tiny_omni_overrides, "seed=3,4", f"hydra.sweep.dir={sweep}"]) == 0
+    jobs = yaml.safe_load((sweep / "multirun.yaml").read_text())
+    assert [j[-1] for j in jobs.values()] == ["seed=3", "seed=4"]
+    for i, seed in enumerate((3, 4)):
+        saved = yaml.safe_load((sweep / str(i) / "config.yaml").read_text())
+        assert saved["seed"] == seed and (sweep / str(i) / "train_eval.json").is_file()
+    a, b = (json.loads((sweep / str(i) / "train_eval.json").read_text()) for i in (0, 1))
+    assert a["policy"] != b["policy"] or a["random_policy"] == b["random_policy"]
+    # every job is checked before the first one starts
+    assert train.main(["-m", *tiny_omni_overrides, "seed=5,x", f"hydra.sweep.dir={tmp_path / 'bad'}"]) == 2
+    _one_line_error(capsys, "seed must be an integer")
+    assert not (tmp_path / "bad").exists()
+
+
+def test_args_dataclasses_reject_what_they_must(capsys):
+    assert dataclasses.is_dataclass(evaluate.EvaluateArgs)
+    assert evaluate.main(["run=/nonexistent"]) == 2
+    _one_line_error(capsys, "holds no config.yaml")
+    assert evaluate.main(["run=x", "planners=astar"]) == 2
+    _one_line_error(capsys, "planners must be 'none' or some of rrt, rrtc, prm, lazyprm")
