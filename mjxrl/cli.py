@@ -159,6 +159,16 @@ def parse(spec: type, argv: list[str], sections: dict[str, Any] | None = None) -
     return args, built
 
 
+def parse_cell(text: str, key: str) -> tuple[int, int]:
+    """`r,c` as (row, column)."""
+    parts = text.split(",")
+    try:
+        r, c = (int(p) for p in parts)
+    except ValueError:
+        raise UsageError(f"{key} must be two integers 'row,col', got {text!r}") from None
+    return r, c
+
+
 def _shown(f: dataclasses.Field, default: Any) -> str:
     if default is REQUIRED:
         return f.metadata.get("shown") or "(required)"

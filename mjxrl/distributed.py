@@ -1,7 +1,8 @@
 """Data-parallel runs over a mesh of devices with `jax.sharding`: one program for 1..N devices.
 
 `devices=all` (or a count) puts the training state on a one-axis mesh `("batch",)` of the local
-devices (all processes' devices after `jax.distributed.initialize()`, see `distributed=true`): every
+devices (all processes' devices after `jax.distributed.initialize()`, which `mjxrl.runtime` calls
+under `MJXRL_DISTRIBUTED=1`): every
 leaf whose leading axis is the batch of environments or the replay buffer's capacity is split along
 that axis, everything else (parameters, optimiser states, normaliser, keys, counters) is replicated.
 The agents' jitted chunks then run as one SPMD program: XLA partitions the rollouts and buffer work

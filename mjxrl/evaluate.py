@@ -25,7 +25,7 @@ from pathlib import Path
 
 from rich.console import Console
 
-from mjxrl import cli, report, runs, runtime, smoothness, tables
+from mjxrl import cli, report, runs, runtime, smoothness, tables, video
 from mjxrl.registry import ENVS
 from planners.sampling import PLANNERS, PlannerConfig
 
@@ -98,11 +98,9 @@ def evaluate_run(args: EvaluateArgs, planner: PlannerConfig | None = None, progr
 
 
 def _videos(run, act, starts, out_dir: Path) -> list[str]:
-    from mjxrl import video
-
     try:
         return video.episodes_gifs(run.env, act, starts, out_dir)
-    except Exception as e:  # no OpenGL context: the evaluation stands, the videos are named as missing
+    except Exception as e:  # no OpenGL context: one line saying what to set (nothing is written)
         first = str(e).splitlines()[0] if str(e) else ""
         raise cli.UsageError(
             f"video=true could not render ({type(e).__name__}: {first}); "

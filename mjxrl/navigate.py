@@ -30,7 +30,8 @@ import numpy as np
 
 from envs import episodes
 from envs.base import Camera, Marker
-from mjxrl import cli, plan, policies, primitives, runtime
+from mjxrl import cli, policies, primitives, runtime
+from mjxrl import video as media
 from planners import grid_vi, maps
 
 
@@ -56,7 +57,7 @@ class NavigateArgs:
             raise ValueError("obstacles and sensing must be >= 0")
         for key in ("start", "goal"):
             if getattr(self, key) is not None:
-                plan.parse_cell(getattr(self, key), key)
+                cli.parse_cell(getattr(self, key), key)
 
 
 def _endpoints(m: maps.Map, args: NavigateArgs, rng: np.random.Generator, n: int):
@@ -65,7 +66,7 @@ def _endpoints(m: maps.Map, args: NavigateArgs, rng: np.random.Generator, n: int
     out = []
     for key, mark in (("start", "S"), ("goal", "G")):
         given = getattr(args, key)
-        fixed = plan.parse_cell(given, key) if given is not None else m.marks.get(mark)
+        fixed = cli.parse_cell(given, key) if given is not None else m.marks.get(mark)
         if fixed is not None:
             r, c = fixed
             if not (0 <= r < h and 0 <= c < w) or m.occupied[r, c]:
@@ -263,8 +264,6 @@ def plot(m: maps.Map, run: dict, path: Path) -> None:
 def video(m: maps.Map, env, run: dict, path: Path, fps: int = 10) -> None:
     """A GIF of one run rendered with MuJoCo: the base, the map's walls (grey), the obstacles the map does
     not show (red, drawn from the start though the robot only learns of them on the way), the goal (green)."""
-    from mjxrl import video as media
-
     h, w = m.occupied.shape
     hidden = {tuple(c) for c in run["hidden"]}
     blocks = m.occupied.copy()

@@ -62,7 +62,7 @@ class GridArgs:
     def __post_init__(self):
         for key in ("start", "goal"):
             if getattr(self, key) is not None:
-                parse_cell(getattr(self, key), key)
+                cli.parse_cell(getattr(self, key), key)
         if self.cell <= 0:
             raise ValueError(f"cell must be > 0, got {self.cell}")
 
@@ -150,16 +150,6 @@ def summary(result, seconds: float, n: int) -> dict:
     }
 
 
-def parse_cell(text: str, key: str) -> tuple[int, int]:
-    """`r,c` as (row, column)."""
-    parts = text.split(",")
-    try:
-        r, c = (int(p) for p in parts)
-    except ValueError:
-        raise cli.UsageError(f"{key} must be two integers 'row,col', got {text!r}") from None
-    return r, c
-
-
 def grid_endpoints(m, start: tuple | None, goal: tuple | None) -> tuple[tuple, tuple]:
     """The start and goal cells (the map's S and G marks where not given), checked against the map."""
     h, w = m.occupied.shape
@@ -185,7 +175,7 @@ def grid_main(argv: list[str]) -> int:
         m = maps.load(args.map, args.cell)
     except maps.MapError as e:
         raise cli.UsageError(str(e)) from None
-    cell = lambda text, key: None if text is None else parse_cell(text, key)  # noqa: E731
+    cell = lambda text, key: None if text is None else cli.parse_cell(text, key)  # noqa: E731
     start, goal_cell = grid_endpoints(m, cell(args.start, "start"), cell(args.goal, "goal"))
     h, w = m.occupied.shape
     occupied, goal = jnp.asarray(m.occupied), jnp.asarray(goal_cell, jnp.int32)

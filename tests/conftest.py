@@ -13,12 +13,23 @@ import pytest
 
 from mjxrl import runtime
 
-# A compilation cache of this session only (the suite's time is that of a cold start), shared with
-# the commands the tests start as subprocesses, which compile many of the same programs.
-os.environ["MJXRL_CACHE_DIR"] = tempfile.mkdtemp(prefix="mjxrl-test-cache-")
-atexit.register(shutil.rmtree, os.environ["MJXRL_CACHE_DIR"], True)
+# A compilation cache of this test run only (the suite's time is that of a cold start), shared by
+# its workers and by the commands the tests start as subprocesses, which compile many of the same
+# programs. The main process makes it before it starts the workers (pytest-xdist), which inherit it.
+if "PYTEST_XDIST_WORKER" not in os.environ:
+    os.environ["MJXRL_CACHE_DIR"] = tempfile.mkdtemp(prefix="mjxrl-test-cache-")
+    atexit.register(shutil.rmtree, os.environ["MJXRL_CACHE_DIR"], True)
 runtime.configure()  # the commands' settings: XLA CPU flags, full float32 matmuls, that cache
 from envs.panda.reach import PandaReach, ReachConfig  # noqa: E402
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "slow: an end-to-end test of a minute or more (run first; CI runs it too)")
+
+
+def pytest_collection_modifyitems(items):
+    """The slow end-to-end tests first: with two workers, they start at once rather than last."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
 
 
 @pytest.fixture(scope="session")

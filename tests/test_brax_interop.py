@@ -3,6 +3,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from agents import ppo
 from envs.brax_env import BraxConfig, BraxEnv
@@ -12,6 +13,7 @@ from mjxrl import brax_compat
 brax_compat.install()
 
 
+@pytest.mark.slow
 def test_brax_ppo_trains_our_panda_env():
     from brax.training.agents.ppo import train as brax_ppo
 
@@ -38,6 +40,7 @@ def test_brax_ppo_trains_our_panda_env():
     assert action.shape == (7,)
 
 
+@pytest.mark.slow
 def test_brax_sac_trains_our_panda_env():
     from brax.training.agents.sac import train as brax_sac
 

@@ -5,6 +5,8 @@ import sys
 import textwrap
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 SCRIPT = textwrap.dedent(
@@ -12,8 +14,8 @@ SCRIPT = textwrap.dedent(
     import os
     os.environ["XLA_FLAGS"] = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"
     import jax, jax.numpy as jnp, numpy as np
-    import envs
-    from mjxrl import config, distributed, runs, train
+    from mjxrl import config, distributed, runs, runtime, train
+    runtime.configure()  # the commands' settings, and the test run's compilation cache
     from planners.sampling import PlannerConfig, env_problems, solve
     assert jax.device_count() == 4, jax.devices()
 
@@ -57,6 +59,7 @@ SCRIPT = textwrap.dedent(
 )
 
 
+@pytest.mark.slow
 def test_sharded_runs_match_one_device():
     out = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, cwd=ROOT, timeout=1200)
     assert out.returncode == 0, out.stderr[-3000:]

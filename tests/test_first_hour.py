@@ -20,7 +20,7 @@ from agents import rollout
 from envs.brax_env import BraxConfig, BraxEnv
 from envs.omni.primitive import OmniPrimitive, PrimitiveConfig
 from envs.panda.reach import PandaReach, ReachConfig
-from mjxrl import cli, config, evaluate, logger, navigate, plan, plot, runs, train
+from mjxrl import cli, config, curves, evaluate, logger, navigate, plan, plot, runs, train
 from planners import grid_vi, maps
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -183,7 +183,7 @@ def test_a_chunk_without_finished_episodes_logs_a_gap(tmp_path):
     log.close()
     rows = list(csv.DictReader((tmp_path / "metrics.csv").open()))
     assert rows[0]["return"] == "" and rows[1]["return"] == "-1.5"
-    read = plot.read_metrics(tmp_path)
+    read = curves.read_metrics(tmp_path)
     assert math.isnan(read["return"][0]) and read["return"][1] == -1.5
 
 
@@ -296,6 +296,7 @@ def test_multirun_sweeps_every_combination(tmp_path, tiny_omni_overrides, capsys
     a, b = (json.loads((sweep / str(i) / "train_eval.json").read_text()) for i in (0, 1))
     assert a["policy"] != b["policy"] or a["random_policy"] == b["random_policy"]
     # every job is checked before the first one starts
+    capsys.readouterr()
     assert train.main(["-m", *tiny_omni_overrides, "seed=5,x", f"hydra.sweep.dir={tmp_path / 'bad'}"]) == 2
     _one_line_error(capsys, "seed must be an integer")
     assert not (tmp_path / "bad").exists()

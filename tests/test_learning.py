@@ -33,6 +33,7 @@ def random_success(easy_env):
     return float(np.mean(episodes["success"]))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(CASES))
 def test_algorithm_learns_easy_reach(name, easy_env, random_success):
     make, cfg = CASES[name]

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mjxrl import plot, policies, primitives, runs
+from mjxrl import curves, plot, policies, primitives, runs
 from robots.omni import PRIMITIVES
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -22,7 +22,7 @@ def test_each_run_writes_curves_and_a_report(tiny_omni_run):
     ev = json.loads((run / "train_eval.json").read_text())
     assert "# ppo on omni_primitive" in report and "learning_curves.png" in report
     assert f"| trained | 4 | {ev['policy']['success_rate']:.3f} | {ev['policy']['mean_return']:.3f} |" in report
-    m = plot.read_metrics(run)
+    m = curves.read_metrics(run)
     assert m["env_steps"].tolist() == [80.0, 160.0] and np.isfinite(m["return"]).all()
 
 
@@ -35,7 +35,7 @@ def test_plot_compares_runs_with_a_band_over_seeds(tmp_path):
     out = tmp_path / "cmp.png"
     assert plot.main([f"runs={tmp_path / 'a'},{tmp_path / 'b'}", f"out={out}", "labels=with seeds,one seed"]) == 0
     assert out.stat().st_size > 10_000
-    assert plot.read_metrics(tmp_path / "a")["return_std"].tolist() == [0.5, 0.5, 0.5]
+    assert curves.read_metrics(tmp_path / "a")["return_std"].tolist() == [0.5, 0.5, 0.5]
     assert plot.main([f"runs={tmp_path / 'missing'}"]) == 2
     assert plot.main([f"runs={tmp_path / 'a'}", "labels=x,y"]) == 2
     assert plot.main([str(tmp_path / "a")]) == 2  # every word is key=value

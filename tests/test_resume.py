@@ -88,6 +88,7 @@ def _check_run_directory(run_dir: Path, progress: str) -> None:
     assert "steps 640/640" in progress, progress  # plain progress lines when not on a terminal
 
 
+@pytest.mark.slow
 def test_stop_kill_resume_ends_like_an_uninterrupted_run(tmp_path):
     cache = tmp_path / "jax_cache"
     straight, stopped = tmp_path / "straight", tmp_path / "stopped"

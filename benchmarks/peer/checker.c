@@ -1,6 +1,6 @@
 /* The shared collision model for one configuration, in C: OMPL's state validity checker when numba
  * is not installed (benchmarks/ompl_peer.py compiles this with the system's cc and loads it with
- * ctypes). Same frames, spheres, capsules, self pairs and margin as mjxrl.geometry.collision. */
+ * ctypes). Same frames, spheres, capsules, self pairs and margin as robots.collision. */
 #include <math.h>
 
 static void matmul4(const double *a, const double *b, double *out) {

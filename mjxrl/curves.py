@@ -1,0 +1,57 @@
+"""Learning curves of runs: `metrics.csv` read back, and the figure of return and success against
+environment steps and wall time (a band of one standard deviation over seeds for a `seeds=K` run).
+
+Drawn by `python -m mjxrl.train` into every run's `learning_curves.png` and by `python -m mjxrl.plot`.
+"""
+
+import csv
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+
+from mjxrl import cli
+from mjxrl.runs import RunDir
+
+matplotlib.use("Agg")  # files only; no display is needed or opened
+
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def read_metrics(run_dir: Path) -> dict[str, np.ndarray]:
+    path = RunDir(run_dir).metrics
+    if not path.is_file():
+        raise cli.UsageError(f"{run_dir} holds no metrics.csv; pass directories written by python -m mjxrl.train")
+    with path.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        raise cli.UsageError(f"{path} has no rows yet")
+    return {k: np.array([float(r[k]) if r.get(k) not in (None, "") else np.nan for r in rows]) for k in rows[0]}
+
+
+def learning_curves(run_dirs: list[Path], out: Path, labels: list[str] | None = None) -> Path:
+    labels = labels or [Path(d).name for d in run_dirs]
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharey="row")
+    for run_dir, label in zip(run_dirs, labels, strict=True):
+        m = read_metrics(run_dir)
+        for row, key, name in ((0, "return", "mean return"), (1, "success_rate", "success rate")):
+            if key not in m:
+                continue
+            mean = m[key]
+            std = m.get(f"{key}_std")
+            for col, x_key, x_name in ((0, "env_steps", "environment steps"), (1, "wall_time", "wall time (s)")):
+                ax = axes[row, col]
+                (line,) = ax.plot(m[x_key], mean, label=label)
+                if std is not None:
+                    ax.fill_between(m[x_key], mean - std, mean + std, color=line.get_color(), alpha=0.2, lw=0)
+                ax.set_xlabel(x_name)
+                ax.set_ylabel(name)
+                ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle("learning curves (band: one standard deviation over seeds)", fontsize=10)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

@@ -1,0 +1,70 @@
+"""The floors: robots at the bottom; envs, agents and planners beside each other on it; mjxrl on top.
+No module imports a higher floor or a neighbour (not even inside a function), and importing a library
+module changes nothing global."""
+
+import ast
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+OURS = {"robots", "envs", "agents", "planners", "mjxrl"}
+ALLOWED = {
+    "robots": {"robots"},
+    "envs": {"robots", "envs"},
+    "agents": {"robots", "agents"},
+    "planners": {"robots", "planners"},
+    "mjxrl": OURS,
+}
+
+
+def _imports(path: Path) -> set[str]:
+    """The top-level package of every import in a file, at any depth (functions included)."""
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            found.add(node.module.split(".")[0])
+    return found & OURS
+
+
+@pytest.mark.parametrize("package", sorted(ALLOWED))
+def test_no_module_imports_a_higher_floor_or_a_neighbour(package):
+    offending = {
+        str(path.relative_to(ROOT)): sorted(_imports(path) - ALLOWED[package])
+        for path in sorted((ROOT / package).rglob("*.py"))
+        if _imports(path) - ALLOWED[package]
+    }
+    assert not offending, offending
+
+
+def _run(code: str) -> str:
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}  # as a fresh process would start
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, env=env)
+    assert out.returncode == 0, out.stderr
+    return out.stdout
+
+
+def test_importing_envs_agents_and_planners_changes_nothing_global():
+    code = (
+        "import os, jax\n"
+        "before = (os.environ.get('XLA_FLAGS'), jax.config.jax_default_matmul_precision)\n"
+        "import envs.panda.reach, envs.omni.primitive, agents.sac, agents.ppo, planners.sampling, planners.grid_vi\n"
+        "import mjxrl.train, mjxrl.evaluate\n"
+        "after = (os.environ.get('XLA_FLAGS'), jax.config.jax_default_matmul_precision)\n"
+        "print(before == after, after)\n"
+        "from mjxrl import runtime; runtime.configure()\n"
+        "print(jax.config.jax_default_matmul_precision)\n"
+    )
+    lines = _run(code).splitlines()
+    assert lines[0].startswith("True"), lines
+    assert lines[-1] == "highest"  # what the entry points set
+
+
+def test_the_numpy_runtime_imports_without_jax():
+    code = "import sys\nsys.modules['jax'] = None\nimport mjxrl, mjxrl.numpy_policy\nprint('ok')\n"
+    assert _run(code).strip() == "ok"
