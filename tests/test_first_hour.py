@@ -152,14 +152,32 @@ def test_progress_says_compiling_then_a_rate_and_an_eta_in_80_columns(capsys):
 
 def test_evaluate_reports_its_stages_and_counts_the_planners_in_its_time(tiny_panda_run, capsys):
     out = tiny_panda_run / "eval" / "first.json"
-    args = ["n_configs=4", "repeats=2", "safety_configs=4", "planners=rrt", "planner.nodes=64", "planner.max_iters=64"]
-    args += ["planner.ik_seeds=8", "planner.goals=2", "planner.path_capacity=16", "planner.shortcut_tries=0"]
+    args = ["n_configs=6", "repeats=2", "safety_configs=6", "seed_index=0", "batch=8", "planners=rrt,prm"]
+    args += ["planner.nodes=128", "planner.roadmap_nodes=64", "planner.radius=3.0", "planner.max_iters=200"]
+    args += ["planner.shortcut_tries=8", "planner.ik_seeds=8", "planner.goals=2", "planner.path_capacity=32"]
     assert evaluate.main([f"run={tiny_panda_run}", *args, f"out={out}"]) == 0
     err = capsys.readouterr().err
-    for stage in ("rho_find episodes: 8/8", "rho_collide episodes: 4/4", "rrt planning: 4/4"):
+    for stage in ("rho_find episodes: 8/12", "rho_find episodes: 12/12", "rho_collide episodes: 6/6"):
         assert stage in err, err
+    assert "rrt planning: 6/6" in err and "prm planning: 6/6" in err, err
     result = json.loads(out.read_text())
     assert result["seconds"] >= result["smoothness"]["seconds"] > 0
+    # the protocol's figures, consistent with its own per-configuration record
+    assert result["env_steps"] == 64 and result["n_configs"] == 6 and result["repeats"] == 2
+    assert result["rho_find"] == pytest.approx(np.mean(result["per_config"]["success_rate"]))
+    assert 0.0 <= result["rho_find"] <= 1.0 and result["rho_collide"] >= 0.0
+    assert "| SAC | panda |" in out.with_suffix(".md").read_text()
+    # smoothness (thesis eq. 4.5): recomputed from the per-configuration record
+    sm, per = result["smoothness"], result["per_config"]
+    model, rrt, prm = (np.array([np.nan if x is None else x for x in per[k]]) for k in ("mean_jd", "rrt_jd", "prm_jd"))
+    both = np.isfinite(model) & np.isfinite(rrt) & np.isfinite(prm)
+    assert sm["configs_compared"] == both.sum()
+    if both.any():
+        assert sm["rho_joint"] == pytest.approx(np.mean((rrt[both] / model[both] + prm[both] / model[both]) / 2))
+    else:
+        assert sm["rho_joint"] is None
+    assert sm["planner_success"]["rrt"] > 0 and sm["planner_success"]["prm"] > 0
+    assert "rho_cartesian" in out.with_suffix(".md").read_text()
     # 7. a second evaluation does not silently replace the first
     assert evaluate.main([f"run={tiny_panda_run}", *args, f"out={out}"]) == 2
     _one_line_error(capsys, "exists already; pass overwrite=true")

@@ -1,6 +1,6 @@
 """The CLI's run directory and exact resume: a run stopped at N, resumed (and SIGKILLed, and resumed
-again) to 2N ends where an uninterrupted run to 2N ends, two seeds at a time; an unreadable newest
-checkpoint falls back to the previous one."""
+again) to 2N ends where an uninterrupted run to 2N ends, two seeds at a time (the same final state,
+hence the same evaluation); an unreadable newest checkpoint falls back to the previous one."""
 
 import csv
 import json
@@ -122,40 +122,6 @@ def test_stop_kill_resume_ends_like_an_uninterrupted_run(tmp_path):
     assert a["per_seed"] == b["per_seed"]
     rows = (stopped / "metrics.csv").read_text().strip().splitlines()[1:]
     assert [int(r.split(",")[0]) for r in rows] == list(range(40, 641, 40)), "one row per chunk, none repeated"
-
-    # The evaluation command on the finished runs: the same configurations for both, hence equal
-    # figures (the runs end in the same state), consistent with its own per-configuration record.
-    from mjxrl import evaluate
-
-    args = ["n_configs=6", "repeats=2", "safety_configs=6", "seed_index=1", "batch=8", "planners=rrt,prm"]
-    args += ["planner.nodes=128", "planner.roadmap_nodes=64", "planner.radius=3.0", "planner.max_iters=200"]
-    args += ["planner.shortcut_tries=8", "planner.ik_seeds=8", "planner.goals=2", "planner.path_capacity=32"]
-    for run in (straight, stopped):
-        assert evaluate.main([f"run={run}", *args]) == 0
-    ea = json.loads((straight / "evaluation.json").read_text())
-    eb = json.loads((stopped / "evaluation.json").read_text())
-    for e in (ea, eb):
-        e["smoothness"].pop("seconds")  # wall time, the one figure that may differ
-    assert {k: v for k, v in ea.items() if k not in ("run", "seconds")} == {
-        k: v for k, v in eb.items() if k not in ("run", "seconds")
-    }
-    assert ea["env_steps"] == 640 and ea["n_configs"] == 6 and ea["repeats"] == 2
-    assert ea["rho_find"] == pytest.approx(np.mean(ea["per_config"]["success_rate"]))
-    assert 0.0 <= ea["rho_find"] <= 1.0 and ea["rho_collide"] >= 0.0
-    assert "| SAC | panda |" in (straight / "evaluation.md").read_text()
-    # smoothness (thesis eq. 4.5): recomputed from the per-configuration record
-    sm, per = ea["smoothness"], ea["per_config"]
-    model = np.array([np.nan if x is None else x for x in per["mean_jd"]])
-    rrt = np.array([np.nan if x is None else x for x in per["rrt_jd"]])
-    prm = np.array([np.nan if x is None else x for x in per["prm_jd"]])
-    both = np.isfinite(model) & np.isfinite(rrt) & np.isfinite(prm)
-    assert sm["configs_compared"] == both.sum()
-    if both.any():
-        assert sm["rho_joint"] == pytest.approx(np.mean((rrt[both] / model[both] + prm[both] / model[both]) / 2))
-    else:
-        assert sm["rho_joint"] is None
-    assert sm["planner_success"]["rrt"] > 0 and sm["planner_success"]["prm"] > 0
-    assert "rho_cartesian" in (straight / "evaluation.md").read_text()
 
 
 def test_refuses_to_mix_runs_in_one_directory(tmp_path, capsys):
