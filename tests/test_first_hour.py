@@ -77,7 +77,6 @@ def test_the_plain_install_brings_what_every_command_uses():
 
 
 def test_a_missing_optional_package_is_one_line_naming_the_extra():
-    pytest.importorskip("numba")  # the OMPL checker's compiler; without it the script is not reached
     if __import__("importlib").util.find_spec("ompl") is not None:
         pytest.skip("OMPL is installed here")
     out = subprocess.run(

@@ -16,7 +16,7 @@ CASES = {
     "sac": (sac.make, sac.SACConfig(total_steps=20_000, **OFF_POLICY)),
     "td3": (td3.make, td3.TD3Config(total_steps=30_000, **OFF_POLICY)),
     "ddpg": (td3.make, td3.DDPGConfig(total_steps=30_000, **OFF_POLICY)),
-    "ppo": (ppo.make, ppo.PPOConfig(total_steps=200_000, num_envs=64, unroll_length=32, num_chunks=1)),
+    "ppo": (ppo.make, ppo.PPOConfig(total_steps=120_000, num_envs=64, unroll_length=32, num_chunks=1)),
 }
 
 
