@@ -11,6 +11,7 @@ import pytest
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import shortest_path
 
+from mjxrl import plan
 from planners import grid_vi, maps
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
@@ -167,7 +168,7 @@ def test_maps_ascii_and_ros(tmp_path):
         maps.load(tmp_path / "x.yaml")
 
 
-def test_grid_cli(tmp_path):
+def test_grid_cli(tmp_path, capsys, monkeypatch):
     def run(*args):
         return subprocess.run(
             [sys.executable, "-m", "mjxrl.plan", "grid", *args], capture_output=True, text=True, cwd=ROOT
@@ -185,6 +186,9 @@ def test_grid_cli(tmp_path):
         (("map=nowhere.txt", "start=0,0", "goal=1,1"), "does not exist"),
         (("map=envs/omni/maps/lab.txt", "start=0;1", "goal=8,0"), "row,col"),
         (("map=envs/omni/maps/lab.txt", "grid.colour=3"), "unknown key 'grid.colour'"),
-    ]:
-        out = run(*args)
-        assert out.returncode == 2 and message in out.stderr and len(out.stderr.strip().splitlines()) == 1
+    ]:  # in this process: the same main, without a new interpreter each
+        monkeypatch.chdir(ROOT)
+        capsys.readouterr()
+        assert plan.main(["grid", *args]) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1, err

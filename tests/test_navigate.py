@@ -5,8 +5,6 @@ learned policies, which need the GPU run): the test is of the navigation loop ar
 """
 
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import jax.numpy as jnp
@@ -80,6 +78,8 @@ def test_plot_and_video(result, tmp_path):
         (["map=envs/omni/maps/lab.txt", "speed=3"], "unknown key 'speed'"),
     ],
 )
-def test_bad_input_is_one_line_with_status_2(args, message):
-    out = subprocess.run([sys.executable, "-m", "mjxrl.navigate", *args], capture_output=True, text=True, cwd=ROOT)
-    assert out.returncode == 2 and message in out.stderr and len(out.stderr.strip().splitlines()) == 1
+def test_bad_input_is_one_line_with_status_2(args, message, capsys, monkeypatch):
+    monkeypatch.chdir(ROOT)
+    assert navigate.main(args) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1, err

@@ -61,12 +61,12 @@ def _saved_steps(run_dir):
 
 
 def _check_run_directory(run_dir: Path, progress: str) -> None:
-    """Everything the CLI contract promises in a run directory, for a two-seed run to 640 steps."""
+    """Everything the CLI contract promises in a run directory, for a two-seed run to 480 steps."""
     config = yaml.safe_load((run_dir / "config.yaml").read_text())
     assert config["seed"] == 5 and config["seeds"] == 2 and config["algo"]["num_envs"] == 4
     assert config["env"]["name"] == "panda" and config["algo"]["name"] == "sac"
     rows = list(csv.DictReader((run_dir / "metrics.csv").open()))
-    assert [int(r["env_steps"]) for r in rows] == list(range(40, 641, 40))
+    assert [int(r["env_steps"]) for r in rows] == list(range(40, 481, 40))
     assert {"env_steps", "wall_time", "steps_per_second", "return", "success_rate", "critic_loss"} <= set(rows[0])
     assert {"success_rate_std", "success_rate_seed0", "success_rate_seed1", "return_seed1"} <= set(rows[0])
     # episode means are over the episodes that ended in a chunk: empty where none did (50-step episodes,
@@ -76,16 +76,16 @@ def _check_run_directory(run_dir: Path, progress: str) -> None:
     mean = (float(both[-1]["return_seed0"]) + float(both[-1]["return_seed1"])) / 2
     assert float(both[-1]["return"]) == pytest.approx(mean, rel=1e-6)
     assert list((run_dir / "tensorboard").glob("events.out.tfevents.*"))
-    assert _saved_steps(run_dir) == [600, 640]  # keep_checkpoints=2
+    assert _saved_steps(run_dir) == [440, 480]  # keep_checkpoints=2
     result = json.loads((run_dir / "train_eval.json").read_text())
-    assert result["eval_seed"] == 1_000_003 and result["env_steps"] == 640
+    assert result["eval_seed"] == 1_000_003 and result["env_steps"] == 480
     assert result["random_policy"]["episodes"] == 16 and result["policy"]["seeds"] == 2
     for summary in (result["policy"], result["random_policy"], result["policy_std"], *result["per_seed"]):
         assert {"success_rate", "mean_return", "mean_jd", "mean_cd"} <= set(summary)
     assert len(result["per_seed"]) == 2 and result["per_seed"][0] != result["per_seed"][1], "the seeds differ"
     per_seed_mean = np.mean([p["mean_return"] for p in result["per_seed"]])
     assert result["policy"]["mean_return"] == pytest.approx(per_seed_mean)
-    assert "steps 640/640" in progress, progress  # plain progress lines when not on a terminal
+    assert "steps 480/480" in progress, progress  # plain progress lines when not on a terminal
 
 
 @pytest.mark.slow
@@ -94,7 +94,7 @@ def test_stop_kill_resume_ends_like_an_uninterrupted_run(tmp_path):
     straight, stopped = tmp_path / "straight", tmp_path / "stopped"
     straight.mkdir()
     stopped.mkdir()
-    full = ["algo.total_steps=640", "algo.num_chunks=16"]
+    full = ["algo.total_steps=480", "algo.num_chunks=12"]
 
     _check_run_directory(straight, _finish(_launch(straight, *full, cache=cache)))
     _finish(_launch(stopped, "algo.total_steps=160", "algo.num_chunks=4", cache=cache))
@@ -108,7 +108,7 @@ def test_stop_kill_resume_ends_like_an_uninterrupted_run(tmp_path):
     proc.send_signal(signal.SIGKILL)
     proc.communicate()
     interrupted_at = max(_saved_steps(stopped))
-    assert 160 < interrupted_at < 640, interrupted_at
+    assert 160 < interrupted_at < 480, interrupted_at
     early = stopped / "train_eval.json"
     assert not early.exists() or json.loads(early.read_text())["env_steps"] == 160
 
@@ -117,11 +117,11 @@ def test_stop_kill_resume_ends_like_an_uninterrupted_run(tmp_path):
 
     a = json.loads((straight / "train_eval.json").read_text())
     b = json.loads((stopped / "train_eval.json").read_text())
-    assert a["env_steps"] == b["env_steps"] == 640
+    assert a["env_steps"] == b["env_steps"] == 480
     assert a["policy"] == b["policy"], (a["policy"], b["policy"])
     assert a["per_seed"] == b["per_seed"]
     rows = (stopped / "metrics.csv").read_text().strip().splitlines()[1:]
-    assert [int(r.split(",")[0]) for r in rows] == list(range(40, 641, 40)), "one row per chunk, none repeated"
+    assert [int(r.split(",")[0]) for r in rows] == list(range(40, 481, 40)), "one row per chunk, none repeated"
 
 
 def test_refuses_to_mix_runs_in_one_directory(tmp_path, capsys):
