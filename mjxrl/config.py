@@ -89,7 +89,6 @@ def _field_names(cls: type) -> list[str]:
 
 def _check_overrides(overrides: list[str]) -> None:
     """Reject unknown groups, group choices and keys before hydra sees them."""
-    choice = {group: None for group in GROUPS}
     parsed = []
     for item in overrides:
         if "=" not in item:
@@ -102,13 +101,7 @@ def _check_overrides(overrides: list[str]) -> None:
                 GROUPS[key].get(value)
             except UnknownName as e:
                 raise ConfigError(str(e)) from None
-            choice[key] = value
-    defaults = OmegaConf.load(CONFIG_DIR / "config.yaml").get("defaults", [])
-    for entry in defaults:
-        if isinstance(entry, DictConfig | dict):
-            for group, name in dict(entry).items():
-                if group in choice and choice[group] is None:
-                    choice[group] = name
+    choice = _choices([f"{k}={v}" for k, v in parsed])
     top = _field_names(RunConfig)
     for key, _ in parsed:
         head, _, rest = key.partition(".")

@@ -86,9 +86,12 @@ class Program:
         """The state's shapes and dtypes (nothing computed)."""
         return jax.eval_shape(self.init, self.keys(seed))
 
+    def compiled(self, iterations: int) -> bool:
+        return iterations in self._train
+
     def compile(self, state, iterations: int) -> float:
         """Compile the chunk of `iterations` iterations (once); the seconds it took."""
-        if iterations in self._train:
+        if self.compiled(iterations):
             return 0.0
         tick = time.perf_counter()
         fn = lambda s: self.learner.train(s, iterations)  # noqa: E731

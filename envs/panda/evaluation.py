@@ -109,9 +109,9 @@ def evaluate(env, act: Callable, settings: Any, progress=None) -> dict:
 
 def video_starts(env, settings: Any, k: int):
     """The first run of each of the first `k` rho_find configurations (batched State)."""
-    problems, starts = configurations(env, settings.seed, settings.n_configs, settings.repeats)
-    first = jax.tree.map(lambda x: x[:k], problems)
-    return jax.vmap(env.reset_to)(first, starts[: k * settings.repeats : settings.repeats])
+    problem_keys, start_keys = configuration_keys(settings.seed, settings.n_configs, settings.repeats)
+    problems = jax.vmap(env.sample_problem)(problem_keys[:k])
+    return jax.vmap(env.reset_to)(problems, start_keys[: k * settings.repeats : settings.repeats])
 
 
 def nan_none(x: np.ndarray) -> list:
