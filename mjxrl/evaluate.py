@@ -121,6 +121,7 @@ def _main(argv: list[str]) -> int:
     runtime.configure()
     args, sections = cli.parse(EvaluateArgs, argv, {"planner": PlannerConfig()})
     json_path, md_path = _outputs(args)
+    runs.read_config(args.run)  # refuse a missing or foreign directory before saying anything
     console = Console(stderr=True)
     console.print(f"evaluating {args.run} ...", highlight=False)
     result = evaluate_run(args, sections["planner"], _Progress())
