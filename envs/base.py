@@ -18,6 +18,7 @@ task's metrics hold the finished episode's values; `episode_metrics` names those
 (their mean over the episodes that ended; every metric when it is None).
 
 Optional, with defaults here: `action_scale` (physical units of an action of 1, for export),
+`check_satisfiable()` (refuse at build time a configuration whose problems cannot be drawn),
 `render_model()` / `markers(info)` / `camera(info)` (videos). An evaluation protocol and planning
 problems are registered with the env (`mjxrl.registry.ENVS.register`), not asked for by `hasattr`.
 """
@@ -82,6 +83,12 @@ class Task(Env):
 
     def camera(self, info: dict) -> Camera:
         return Camera()
+
+    def check_satisfiable(self) -> float:
+        """The fraction of drawn problems that satisfy the task (1.0 here); a task whose problems are
+        drawn until one satisfies it raises a one-line ValueError when none can (`mjxrl.runs.build`
+        calls this before anything runs)."""
+        return 1.0
 
     def caption(self, metrics: dict) -> str:
         """One line under a video: the episode's outcome from its final metrics (floats)."""

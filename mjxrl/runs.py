@@ -55,6 +55,10 @@ def build(cfg: config.Config):
     """The environment and the learner a config describes."""
     env = ENVS.get(cfg.env_name).factory(cfg.env)
     try:
+        env.check_satisfiable()
+    except ValueError as e:
+        raise UsageError(f"env={cfg.env_name}: {e}") from None
+    try:
         learner = ALGOS.get(cfg.algo_name).factory(cfg.algo, env, network=cfg.run.network)
     except ValueError as e:
         raise UsageError(str(e)) from None

@@ -70,20 +70,43 @@ def test_scene_episodes_start_free_with_reachable_free_targets(env_name):
         inside = np.all(
             (np.asarray(targets) >= env.scene.target_low) & (np.asarray(targets) <= env.scene.target_high), 1
         )
-        assert inside.mean() >= 0.95
+        assert inside.all()  # drawn again until a target lies inside (the wall: 1.4 % did not before)
 
 
 def _blocked_env(tmp_path, **overrides) -> PandaReach:
-    """A scene whose box encloses the gripper at home: every step of the arm collides."""
-    g = np.asarray(panda.gripper_pose(jnp.asarray(panda.HOME, jnp.float32)).pos)
+    """A scene whose box sits far from the arm (satisfiable); `_blocked_start` moves it onto the gripper."""
     path = tmp_path / "blocked.yaml"
-    path.write_text(f"obstacles: [{{type: box, center: {g.round(3).tolist()}, size: [0.6, 0.6, 0.3]}}]\n")
+    path.write_text("obstacles: [{type: box, center: [3.0, 0.0, 0.3], size: [0.6, 0.6, 0.3]}]\n")
     return PandaReach(ReachConfig(scene=str(path), reset_actions=0, **overrides))
+
+
+def _blocked_start(env: PandaReach):
+    """An episode whose box encloses the gripper at home: every step of the arm collides. (Drawn
+    configurations never start in collision, so the problem is made by hand.)"""
+    g = panda.gripper_pose(jnp.asarray(panda.HOME, jnp.float32)).pos
+    problem = env.sample_problem(jax.random.PRNGKey(0))
+    obstacles = problem["obstacles"]
+    boxes = obstacles.boxes.at[0, :3].set(g)
+    problem = {**problem, "obstacles": obstacles._replace(boxes=boxes)}
+    return env.reset_to(problem, jax.random.PRNGKey(1))
+
+
+def test_an_unsatisfiable_scene_is_refused(tmp_path):
+    g = np.asarray(panda.gripper_pose(jnp.asarray(panda.HOME, jnp.float32)).pos)
+    path = tmp_path / "home_blocked.yaml"
+    path.write_text(f"obstacles: [{{type: box, center: {g.round(3).tolist()}, size: [0.6, 0.6, 0.3]}}]\n")
+    with pytest.raises(ValueError, match="unsatisfiable: none of 512 draws"):
+        PandaReach(ReachConfig(scene=str(path))).check_satisfiable()
+    region = tmp_path / "out_of_reach.yaml"  # a target region no gripper position reaches
+    region.write_text("target: {low: [2.0, 2.0, 2.0], high: [2.1, 2.1, 2.1]}\n")
+    with pytest.raises(ValueError, match="inside its target region"):
+        PandaReach(ReachConfig(scene=str(region))).check_satisfiable()
+    assert PandaReach(scene_config("panda_wall")()).check_satisfiable() > 0.5
 
 
 def test_a_collision_adds_its_reward_and_ends_the_episode(tmp_path):
     env = _blocked_env(tmp_path, collision_reward=-1000.0, step_penalty=0.1)
-    state = env.step(env.reset(jax.random.PRNGKey(0)), jnp.zeros(7))
+    state = env.step(_blocked_start(env), jnp.zeros(7))
     assert float(state.reward) == pytest.approx(-1000.1)
     assert float(state.done) == 1.0 and float(state.info["truncation"]) == 0.0  # a termination
     assert float(state.metrics["collisions"]) == 1.0 and float(state.metrics["success"]) == 0.0
@@ -91,7 +114,7 @@ def test_a_collision_adds_its_reward_and_ends_the_episode(tmp_path):
 
 def test_collisions_are_counted_when_they_do_not_end_the_episode(tmp_path):
     env = _blocked_env(tmp_path, collision_ends=False, collision_reward=-5.0, step_penalty=0.0)
-    state = env.reset(jax.random.PRNGKey(0))
+    state = _blocked_start(env)
     for _ in range(3):
         state = env.step(state, jnp.zeros(7))
     assert float(state.done) == 0.0
@@ -100,8 +123,20 @@ def test_collisions_are_counted_when_they_do_not_end_the_episode(tmp_path):
 
 def test_clearance_observation(tmp_path):
     env = _blocked_env(tmp_path, clearance_obs=True)
-    state = env.reset(jax.random.PRNGKey(0))
+    state = _blocked_start(env)
     assert state.obs.shape == (30 + collision.NUM_FRAMES,)
     expected = np.minimum(np.asarray(collision.frame_clearances(state.pipeline_state.qpos, state.info["obstacles"])), 1)
     np.testing.assert_allclose(np.asarray(state.obs[30:]), expected, rtol=1e-6)
     assert expected[-1] < 0  # the hand is inside the box
+
+
+def test_train_refuses_an_unsatisfiable_scene_in_one_line(tmp_path, capsys):
+    from mjxrl import train
+
+    g = np.asarray(panda.gripper_pose(jnp.asarray(panda.HOME, jnp.float32)).pos)
+    path = tmp_path / "home_blocked.yaml"
+    path.write_text(f"obstacles: [{{type: box, center: {g.round(3).tolist()}, size: [0.6, 0.6, 0.3]}}]\n")
+    assert train.main(["env=panda", f"env.scene={path}", f"hydra.run.dir={tmp_path / 'run'}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "env=panda: scene" in err[0] and "is unsatisfiable" in err[0], err
+    assert not (tmp_path / "run").exists()

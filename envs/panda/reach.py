@@ -190,8 +190,23 @@ class PandaReach(Task):
         Targets are the gripper position of a random joint vector (home + U(-r, r) per joint) that
         is collision-free and, where the scene names a target region, puts the gripper inside it.
         Of `target_tries` candidates, the first `COLLISION_TRIES` inside the region are checked for
-        collisions and the first free one is used (the last candidate if none qualifies).
+        collisions and the first free one is used. A draw whose candidates all fail, or whose
+        obstacles cover home (every start walk falls back to it), is drawn again, obstacles and all,
+        until one satisfies the scene: every configuration does (`check_satisfiable` refuses a scene
+        where none can).
         """
+        problem, ok = self._draw(key)
+
+        def again(carry):
+            k, _, _ = carry
+            k, sub = jax.random.split(k)
+            return (k, *self._draw(sub))
+
+        _, problem, _ = jax.lax.while_loop(lambda c: ~c[2], again, (jax.random.fold_in(key, 1), problem, ok))
+        return problem
+
+    def _draw(self, key: jax.Array) -> tuple[dict, jax.Array]:
+        """One draw of `sample_problem`: (configuration, whether it satisfies the scene)."""
         cfg = self.config
         key_obstacles, key_target = jax.random.split(key)
         obstacles, variables = self.scene.sample(key_obstacles)
@@ -207,10 +222,30 @@ class PandaReach(Task):
         (first,) = jnp.nonzero(inside, size=tries, fill_value=draws - 1)
         ok = inside[first] & jax.vmap(lambda q: self._clearance(q, obstacles) >= 0.0)(q_goal[first])
         pick = jnp.where(jnp.any(ok), first[jnp.argmax(ok)], draws - 1)
-        return {"obstacles": obstacles, "scene_obs": variables, "target": targets[pick], "goal_q": q_goal[pick]}
+        home_free = self._clearance(jnp.asarray(panda.HOME, jnp.float32), obstacles) >= 0.0
+        problem = {"obstacles": obstacles, "scene_obs": variables, "target": targets[pick], "goal_q": q_goal[pick]}
+        return problem, jnp.any(ok) & home_free
+
+    SATISFIABLE_DRAWS = 512  # draws `check_satisfiable` tries
+
+    def check_satisfiable(self) -> float:
+        """The fraction of single draws that satisfy the scene; a ValueError (one line) when none of
+        `SATISFIABLE_DRAWS` does, since `sample_problem` would then draw forever."""
+        keys = jax.random.split(jax.random.PRNGKey(0), self.SATISFIABLE_DRAWS)
+        fraction = float(jnp.mean(jax.jit(jax.vmap(lambda k: self._draw(k)[1]))(keys)))
+        if fraction == 0.0:
+            cfg = self.config
+            region = "" if self.scene.target_low is None else " inside its target region"
+            raise ValueError(
+                f"scene {cfg.scene!r} is unsatisfiable: none of {self.SATISFIABLE_DRAWS} draws of "
+                f"{cfg.target_tries} candidate targets (env.target_range={cfg.target_range}) put a collision-free "
+                f"gripper{region} with home collision-free; widen env.target_range or the region, or move the obstacles"
+            )
+        return fraction
 
     def start_configuration(self, key: jax.Array, obstacles: collision.Obstacles) -> jax.Array:
-        """Home, then `reset_actions` random actions (kinematically); home itself if that collides."""
+        """Home, then `reset_actions` random actions (kinematically); home itself (collision-free in
+        every configuration `sample_problem` draws) if that collides."""
         cfg = self.config
         walk = jax.random.uniform(key, (self.WALK_TRIES, cfg.reset_actions, 7), minval=-1.0, maxval=1.0)
         q = jnp.broadcast_to(jnp.asarray(panda.HOME, jnp.float32), (self.WALK_TRIES, 7))
