@@ -23,6 +23,7 @@ Optional, with defaults here: `action_scale` (physical units of an action of 1, 
 problems are registered with the env (`mjxrl.registry.ENVS.register`), not asked for by `hasattr`.
 """
 
+import copy
 from typing import Any, NamedTuple
 
 import jax
@@ -48,10 +49,39 @@ class Camera(NamedTuple):
     elevation: float = -25.0
 
 
+class Values:
+    """A config that reads some of its fields from `values` (arrays; tracers inside a sweep's program)."""
+
+    def __init__(self, config: Any, values: dict):
+        self._config, self._values = config, dict(values)
+
+    def __getattr__(self, name: str) -> Any:
+        values = self.__dict__["_values"]
+        return values[name] if name in values else getattr(self.__dict__["_config"], name)
+
+
 class Task(Env):
     """Base of every mjxrl env: the protocol above; subclasses implement the `task_*` methods."""
 
     episode_metrics: tuple[str, ...] | None = None
+    # Config fields that cells of one compiled sweep may set apart (`with_values`): the task uses them
+    # only in array arithmetic, never for a shape or in Python control flow. A field of strings names its
+    # choices in `choices` and is traced as the index of its value.
+    traceable: tuple[str, ...] = ()
+    choices: dict[str, tuple[str, ...]] = {}
+
+    def encode(self, name: str, value: Any) -> Any:
+        """`value` of the traceable field `name` as a number (a choice as its index)."""
+        return self.choices[name].index(value) if name in self.choices else value
+
+    def with_values(self, values: dict) -> "Task":
+        """A copy of this env whose config reads the traceable fields in `values` (encoded, arrays)."""
+        unknown = sorted(set(values) - set(self.traceable))
+        if unknown:
+            raise ValueError(f"{type(self).__name__} cannot trace {', '.join(unknown)}; traceable: {self.traceable}")
+        env = copy.copy(self)
+        env.config = Values(self.config, values)
+        return env
 
     # -- what a task implements ------------------------------------------------------------------
     @property

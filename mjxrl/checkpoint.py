@@ -33,12 +33,15 @@ class Checkpointer:
     def steps(self) -> list[int]:
         return sorted(self._manager.all_steps())
 
-    def restore(self, template: Any) -> tuple[Any, dict, int] | None:
-        """(state, meta, step) of the newest checkpoint that reads back, or None if there is none.
+    def restore(self, template: Any, at_most: int | None = None) -> tuple[Any, dict, int] | None:
+        """(state, meta, step) of the newest checkpoint that reads back (of those at step `at_most` or
+        before, if given), or None if there is none.
 
         `template` is a pytree of arrays or `jax.ShapeDtypeStruct`s shaped like the saved state.
         """
         for step in reversed(self.steps()):
+            if at_most is not None and step > at_most:
+                continue
             args = ocp.args.Composite(state=ocp.args.StandardRestore(_pack(template)), meta=ocp.args.JsonRestore())
             try:
                 restored = self._manager.restore(step, args=args)

@@ -55,3 +55,40 @@ def learning_curves(run_dirs: list[Path], out: Path, labels: list[str] | None = 
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+def seed_bands(groups: dict[str, dict[str, list[Path]]], out: Path, key: str = "success_rate") -> Path:
+    """`key` against env steps, a panel per `groups` entry (an env) and in it a line per label: the
+    mean over that label's run directories (its seeds) and a band of one standard deviation."""
+    n = len(groups)
+    cols = min(n, 3)
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.2 * rows), squeeze=False, sharey=True)
+    for ax, (title, lines) in zip(axes.flat, groups.items(), strict=False):
+        for label, dirs in lines.items():
+            series = [read_metrics(d) for d in dirs]
+            series = [m for m in series if key in m and len(m["env_steps"])]
+            if not series:
+                continue
+            length = min(len(m["env_steps"]) for m in series)
+            x = series[0]["env_steps"][:length]
+            y = np.stack([m[key][:length] for m in series])
+            with np.errstate(all="ignore"):
+                mean, std = np.nanmean(y, 0), np.nanstd(y, 0)
+            (line,) = ax.plot(x, mean, label=f"{label} ({len(series)})")
+            ax.fill_between(x, mean - std, mean + std, color=line.get_color(), alpha=0.2, lw=0)
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("environment steps")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
+    for ax in axes[:, 0]:
+        ax.set_ylabel(key.replace("_", " "))
+    fig.suptitle(f"{key.replace('_', ' ')} during training: mean over seeds (count), band one standard deviation", fontsize=10)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

@@ -124,6 +124,17 @@ class PandaReach(Task):
     """
 
     episode_metrics = ("success", "jd", "cd", "oc", "collisions")
+    traceable = (
+        "max_speed",
+        "distance_threshold",
+        "reward",
+        "boost",
+        "step_penalty",
+        "collision_reward",
+        "collision_ends",
+        "target_range",
+    )
+    choices = {"reward": REWARDS}
 
     WALK_TRIES = 1  # candidate start walks per reset; the first collision-free one is used
     COLLISION_TRIES = 4  # candidate targets per reset checked for collisions
@@ -135,7 +146,10 @@ class PandaReach(Task):
         self.sys = mjx.put_model(self.mj_model)
         self._data0 = mjx.make_data(self.mj_model)
         self._substeps = int(round(config.ctrl_dt / config.sim_dt))
-        self._speed = jnp.asarray(config.max_speed * panda.VEL_LIMIT, jnp.float32)
+
+    @property
+    def _speed(self) -> jax.Array:
+        return jnp.asarray(self.config.max_speed * panda.VEL_LIMIT, jnp.float32)
 
     @property
     def observation_size(self) -> int:
@@ -297,7 +311,10 @@ class PandaReach(Task):
         distance = jnp.linalg.norm(info["target"] - pose.pos)
         collided = self._clearance(data.qpos, info["obstacles"]) < 0.0
         success = (distance <= cfg.distance_threshold) & ~collided
-        boost = {"const": 0.0, "joint": jd, "cartes": cd, "orient": oc}[cfg.reward]
+        if isinstance(cfg.reward, str):
+            boost = {"const": 0.0, "joint": jd, "cartes": cd, "orient": oc}[cfg.reward]
+        else:  # traced: the index of the reward in REWARDS
+            boost = jnp.stack([jnp.zeros_like(jd), jd, cd, oc])[cfg.reward]
         reward = jnp.where(success, cfg.boost - boost, -cfg.step_penalty)
         reward = reward + jnp.where(collided, cfg.collision_reward, 0.0)
 
