@@ -85,7 +85,8 @@ def seed_bands(groups: dict[str, dict[str, list[Path]]], out: Path, key: str = "
         ax.set_visible(False)
     for ax in axes[:, 0]:
         ax.set_ylabel(key.replace("_", " "))
-    fig.suptitle(f"{key.replace('_', ' ')} during training: mean over seeds (count), band one standard deviation", fontsize=10)
+    title = f"{key.replace('_', ' ')} during training: mean over seeds (count), band one standard deviation"
+    fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)

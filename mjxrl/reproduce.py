@@ -39,7 +39,7 @@ SUMMARY = ("rho_find", "rho_collide", "collide_episodes", "configs_found", "mean
 
 @dataclasses.dataclass(frozen=True)
 class ReproduceArgs:
-    table: str = cli.required("NAME")  # a table of configs/table/ (safety, smoothness, primitives)
+    table: str = cli.required("NAME")  # a table of configs/table/ (safety, smoothness, primitives) or a .yaml file
     scale: str = "gpu"  # gpu | cpu | smoke: the budgets and sizes of the table's scale
     time_limit: float | None = None  # seconds; stop after saving at a chunk boundary (run again to go on)
     runs: Path = Path("runs")  # root of the cells' run directories
@@ -62,7 +62,8 @@ class Cell:
 
 
 def load_table(name: str) -> dict:
-    path = TABLES / f"{name}.yaml"
+    """The table `configs/table/<name>.yaml`, or the table file `name` (a path ending in .yaml)."""
+    path = Path(name) if name.endswith((".yaml", ".yml")) else TABLES / f"{name}.yaml"
     if not path.is_file():
         known = ", ".join(sorted(p.stem for p in TABLES.glob("*.yaml")))
         raise UsageError(f"unknown table {name!r}; tables: {known}")
@@ -179,20 +180,21 @@ def _curves(record: dict, path: Path) -> None:
 def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
     console = console or Console(stderr=True)
     table = load_table(args.table)
-    todo = cells(table, args.table, args.scale, args.runs)
+    table_name = table.get("name", Path(args.table).stem)
+    todo = cells(table, table_name, args.scale, args.runs)
     scale = table["scales"][args.scale]
     settings = scale.get("evaluate", {})
     try:
         evaluate.EvaluateArgs(run=Path("."), planners=(), **settings)
     except (TypeError, ValueError) as e:
-        raise UsageError(f"table {args.table}, scale {args.scale}: evaluate: {e}") from None
+        raise UsageError(f"table {table_name}, scale {args.scale}: evaluate: {e}") from None
     planners = tuple(table.get("planners", ()))
-    name = args.table if args.scale == "gpu" else f"{args.table}_{args.scale}"
+    name = table_name if args.scale == "gpu" else f"{table_name}_{args.scale}"
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     device = jax.devices()[0]
     record = {
-        "table": args.table,
+        "table": table_name,
         "scale": args.scale,
         "command": "python -m mjxrl.reproduce " + " ".join(sys.argv[1:]),
         "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
@@ -222,14 +224,17 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
     write()
     deadline = time.time() + args.time_limit if args.time_limit else float("inf")
     groups = sweeps.plan([c.cfg for c in todo])
-    console.print(f"table {args.table} ({args.scale}): {len(todo)} cells in {len(groups)} program(s)")
+    ran = False
+    console.print(f"table {table_name} ({args.scale}): {len(todo)} cells in {len(groups)} program(s)")
     for n, index in enumerate(groups):
         if all(rows[i]["status"] == "evaluated" for i in index):
             continue
-        if time.time() >= deadline:
+        if time.time() >= deadline and ran:  # every call trains one chunk at least
             break
+        ran = True
         group = [todo[i] for i in index]
-        console.print(f"[program {n + 1}/{len(groups)}] {group[0].env} {group[0].algo} {group[0].row}: {len(group)} cells")
+        first = group[0]
+        console.print(f"[program {n + 1}/{len(groups)}] {first.env} {first.algo} {first.row}: {len(group)} cells")
         tick = time.perf_counter()
         if all(_finished(c) for c in group):
             trained = [{"status": "finished"} for _ in group]

@@ -10,10 +10,10 @@ compiles once (its reset and warm-up, one training chunk, one final evaluation) 
 holds. Every cell writes the run directory `python -m mjxrl.train` writes (`mjxrl.runs`), so every
 other command reads it as if it had run alone, and ends as that run alone ends (tests/test_sweeps.py).
 
-`train(cfgs, time_limit=S)` stops at the first chunk boundary after S seconds, with every cell of the
-running group saved; called again with the same cells (`resume=true`), it continues each from its
-checkpoints. A cell whose losses turn non-finite is marked `diverged` and trains on beside the others
-(its lane of the program cannot touch theirs).
+`train(cfgs, time_limit=S)` stops at the first chunk boundary after S seconds (after one chunk at
+least), with every cell of the running group saved; called again with the same cells
+(`resume=true`), it continues each from its checkpoints. A cell whose losses turn non-finite is
+marked `diverged` and trains on beside the others (its lane of the program cannot touch theirs).
 """
 
 import json
@@ -212,9 +212,6 @@ def train_group(cfgs: list[config.Config], deadline: float = float("inf"), conso
         trained, chunk, stopped = 0, 0, False
         try:
             while (done := learner.iterations_done(driver.env_steps(state))) < learner.iterations:
-                if time.time() >= deadline:
-                    stopped = True
-                    break
                 iterations = min(learner.chunk_iterations, learner.iterations - done)
                 if iterations not in group._train:
                     display.stage("compiling")
@@ -242,7 +239,8 @@ def train_group(cfgs: list[config.Config], deadline: float = float("inf"), conso
                     rows.append(row)
                 with np.errstate(all="ignore"), warnings.catch_warnings():
                     warnings.simplefilter("ignore", RuntimeWarning)  # no cell ended an episode: NaN
-                    mean = {k: float(np.nanmean([r[k] for r in rows])) for k in ("return", "success_rate") if k in rows[0]}
+                    keys = [k for k in ("return", "success_rate") if k in rows[0]]
+                    mean = {k: float(np.nanmean([r[k] for r in rows])) for k in keys}
                 rate = len(cfgs) * iterations * learner.steps_per_iteration / elapsed
                 eta = (total - steps) * train_time / max(trained, 1)
                 display.update({"env_steps": steps, "steps_per_second": rate, **mean}, eta)
@@ -251,6 +249,9 @@ def train_group(cfgs: list[config.Config], deadline: float = float("inf"), conso
                     for i, cfg in enumerate(cfgs):
                         meta = {"env_steps": steps, "wall_time": rows[i]["wall_time"], "config": cfg.to_dict()}
                         checkpointers[i].save(steps, _cell(state, i), meta)
+                if time.time() >= deadline and not last:
+                    stopped = True
+                    break
         finally:
             display.close()
     finally:

@@ -77,3 +77,60 @@ def test_a_bad_key_in_any_cell_fails_before_anything_runs(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "panda_nope" in err[0], err
     assert not root.exists()
+
+
+TABLE = """
+name: tiny
+paper: safety
+envs: [panda]
+algos: [sac]
+seeds: [0, 1]
+rows:
+  ours: []
+scales:
+  smoke:
+    train: [{train}]
+    evaluate: {{n_configs: 2, repeats: 2, safety_configs: 2, batch: 8}}
+"""
+
+
+@pytest.mark.slow
+def test_a_table_stopped_at_its_time_limit_continues_and_writes_its_json(tmp_path):
+    from mjxrl import reproduce
+
+    train = ", ".join([*TINY_PANDA[2:], "checkpoint_every=1"])
+    path = tmp_path / "tiny.yaml"
+    path.write_text(TABLE.format(train=train))
+    args = dict(table=str(path), scale="smoke", runs=tmp_path / "runs", out=tmp_path / "out")
+    first = reproduce.reproduce(reproduce.ReproduceArgs(**args, time_limit=1e-3))
+    assert [c["status"] for c in first["cells"]] == ["stopped", "stopped"] and first["rows"] == []
+    cells = tmp_path / "runs" / "tiny" / "smoke" / "panda" / "sac" / "ours"
+    assert sorted(p.name for p in (cells / "seed1" / "checkpoints").iterdir()) == ["48"]  # saved at the stop
+    record = reproduce.reproduce(reproduce.ReproduceArgs(**args))
+    assert [c["status"] for c in record["cells"]] == ["evaluated", "evaluated"]
+    saved = json.loads((tmp_path / "out" / "tiny_smoke.json").read_text())
+    assert saved["cells"] == record["cells"] and saved["table"] == "tiny" and saved["scale"] == "smoke"
+    (row,) = saved["rows"]
+    assert row["seeds"] == 2 and 0.0 <= row["rho_find"] <= 1.0 and "rho_collide_std" in row
+    per_seed = [json.loads((cells / f"seed{s}" / "evaluation.json").read_text())["rho_find"] for s in (0, 1)]
+    assert row["rho_find"] == pytest.approx(sum(per_seed) / 2)
+    rows = [int(r["env_steps"]) for r in csv.DictReader((cells / "seed1" / "metrics.csv").open())]
+    assert rows == [48, 64], "the resumed cell continued from its checkpoint, no chunk repeated"
+    assert "| panda | sac | ours |" in (tmp_path / "out" / "tiny_smoke.md").read_text()
+    assert (tmp_path / "out" / "tiny_smoke_curves.png").stat().st_size > 10_000
+    again = reproduce.reproduce(reproduce.ReproduceArgs(**args))  # nothing left to do: read back
+    assert again["rows"] == record["rows"]
+
+
+def test_reproduce_refuses_bad_input_in_one_line(tmp_path, capsys):
+    from mjxrl import reproduce
+
+    assert reproduce.main(["table=nope"]) == 2
+    assert "unknown table 'nope'; tables: safety" in capsys.readouterr().err
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(TABLE.format(train="algo.num_envz=4"))
+    assert reproduce.main([f"table={bad}", "scale=smoke", f"runs={tmp_path}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cell panda/sac/ours/seed0" in err[0] and "num_envz" in err[0], err
+    assert reproduce.main(["table=safety", "scale=huge"]) == 2
+    assert "scale must be one of gpu, cpu, smoke" in capsys.readouterr().err

@@ -12,7 +12,7 @@ rows:
   ours: [env.clearance_obs=true]                          # observed clearances, collision reward = the boost
 scales:
   gpu:
-    train: [algo.num_envs=256, algo.total_steps=1000000, algo.buffer_size=500000, algo.batch_size=1024,
+    train: [algo.num_envs=128, algo.total_steps=1000000, algo.buffer_size=500000, algo.batch_size=1024,
             algo.grad_updates_per_step=4, algo.num_chunks=10, eval_episodes=256]
     evaluate: {n_configs: 500, repeats: 10, safety_configs: 1000, batch: 5000}
   cpu:
