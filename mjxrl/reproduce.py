@@ -33,8 +33,31 @@ from mjxrl.cli import UsageError
 
 TABLES = config.CONFIG_DIR / "table"
 SCALES = ("gpu", "cpu", "smoke")
-PAPERS = {"safety": papers.THESIS_SAFETY}  # a table's `paper`: {env: {algo: (rho_find, rho_collide)}}
-SUMMARY = ("rho_find", "rho_collide", "collide_episodes", "configs_found", "mean_jd_success", "mean_cd_success")
+
+
+def _paper(paper: str | None, cell: "Cell") -> dict:
+    """The paper's figures of a cell's (env, algo, row), by the table's `paper`."""
+    if paper == "safety":  # thesis Tables 5.4 / 5.5, by scene and algorithm
+        figures = papers.THESIS_SAFETY.get(cell.env, {}).get(cell.algo)
+        return dict(zip(("rho_find", "rho_collide"), figures, strict=True)) if figures else {}
+    if paper == "smoothness":  # thesis Tables 5.1-5.3, by max_speed, algorithm and reward
+        env = cell.cfg.env
+        figures = papers.THESIS_SMOOTHNESS.get(env.max_speed, {}).get((cell.algo, env.reward))
+        return dict(zip(("rho_joint", "rho_cartesian", "rho_find"), figures, strict=True)) if figures else {}
+    return {}
+
+
+SUMMARY = (
+    "rho_find",
+    "rho_collide",
+    "rho_joint",
+    "rho_cartesian",
+    "collide_episodes",
+    "configs_found",
+    "mean_jd_success",
+    "mean_cd_success",
+)
+SHOWN = ("rho_find", "rho_collide", "rho_joint", "rho_cartesian")  # the markdown's columns, where measured
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,7 +110,8 @@ def cells(table: dict, name: str, scale: str, root: Path) -> list[Cell]:
             for row in rows:
                 for seed in seeds:
                     run_dir = Path(root) / name / scale / env / algo / row / f"seed{seed}"
-                    overrides = [f"env={env}", f"algo={algo}", *s.get("train", []), *(rows[row] or [])]
+                    per_algo = s.get("algo_train", {}).get(algo, [])
+                    overrides = [f"env={env}", f"algo={algo}", *s.get("train", []), *per_algo, *(rows[row] or [])]
                     overrides += [f"seed={seed}", "resume=true", f"hydra.run.dir={run_dir}"]
                     try:
                         cfg = config.load(overrides)
@@ -120,47 +144,43 @@ def _finished(cell: Cell) -> bool:
     return json.loads(path.read_text()).get("env_steps") == learner.total_steps
 
 
-def _aggregate(rows: list[dict], paper: dict) -> list[dict]:
+def _aggregate(rows: list[dict], paper: str | None, todo: list[Cell]) -> list[dict]:
     """Mean and standard deviation over seeds of each (env, algo, row), with the paper's figures."""
-    out = {}
-    for r in rows:
-        if r.get("evaluation") is None:
-            continue
-        key = (r["env"], r["algo"], r["row"])
-        out.setdefault(key, []).append(r)
+    out: dict[tuple, list] = {}
+    for r, cell in zip(rows, todo, strict=True):
+        if r.get("evaluation") is not None:
+            out.setdefault((r["env"], r["algo"], r["row"]), []).append((r, cell))
     table = []
     for (env, algo, row), group in out.items():
         entry = {"env": env, "algo": algo, "row": row, "seeds": len(group)}
         for k in SUMMARY:
-            values = [g["evaluation"].get(k) for g in group]
-            values = [v for v in values if v is not None]
+            values = [v for g, _ in group if (v := g["evaluation"].get(k)) is not None]
             if values:
                 entry[k], entry[f"{k}_std"] = float(np.mean(values)), float(np.std(values))
-        entry["diverged"] = sum(g["status"] == "diverged" for g in group)
-        if env in paper and algo in paper[env]:
-            entry["paper_rho_find"], entry["paper_rho_collide"] = paper[env][algo]
+        entry["diverged"] = sum(g["status"] == "diverged" for g, _ in group)
+        entry.update({f"paper_{k}": v for k, v in _paper(paper, group[0][1]).items()})
         table.append(entry)
     return table
 
 
 def _markdown(record: dict) -> str:
+    rows = record["rows"]
+    shown = [k for k in SHOWN if any(k in r or f"paper_{k}" in r for r in rows)] or ["rho_find"]
     lines = [
         f"# {record['table']} ({record['scale']} scale, {record['device']['device_kind']}, {record['date'][:10]})",
         "",
-        "| env | algo | row | rho_find | rho_collide | seeds | paper rho_find | paper rho_collide |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+        "Ours: mean ± standard deviation over seeds; paper: its figure for the same cell.",
+        "",
+        "| env | algo | row | seeds | " + " | ".join(f"{k} | paper" for k in shown) + " |",
+        "| --- | --- | --- | --- | " + " | ".join("--- | ---" for _ in shown) + " |",
     ]
-
-    def cell(r, k):
-        return f"{r[k]:.3f} ± {r[k + '_std']:.3f}" if k in r else "-"
-
-    for r in record["rows"]:
-        paper = [f"{r[k]:.3f}" if k in r else "-" for k in ("paper_rho_find", "paper_rho_collide")]
+    for r in rows:
         mark = f" ({r['diverged']} diverged)" if r["diverged"] else ""
-        lines.append(
-            f"| {r['env']} | {r['algo']} | {r['row']} | {cell(r, 'rho_find')} | {cell(r, 'rho_collide')} | "
-            f"{r['seeds']}{mark} | {paper[0]} | {paper[1]} |"
-        )
+        cells = []
+        for k in shown:
+            cells.append(f"{r[k]:.3f} ± {r[k + '_std']:.3f}" if k in r else "-")
+            cells.append(f"{r['paper_' + k]:.3f}" if f"paper_{k}" in r else "-")
+        lines.append(f"| {r['env']} | {r['algo']} | {r['row']} | {r['seeds']}{mark} | " + " | ".join(cells) + " |")
     pending = [c for c in record["cells"] if c.get("evaluation") is None]
     if pending:
         lines += ["", f"{len(pending)} of {len(record['cells'])} cells not yet evaluated (run the command again)."]
@@ -205,7 +225,7 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
         "cells": [],
         "rows": [],
     }
-    paper = PAPERS.get(table.get("paper"), {})
+    paper = table.get("paper")
     rows = [
         {"env": c.env, "algo": c.algo, "row": c.row, "seed": c.seed, "run_dir": str(c.cfg.run_dir), "status": "pending"}
         for c in todo
@@ -216,7 +236,7 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
             r["status"], r["evaluation"] = "evaluated", _brief(json.loads(where.evaluation.read_text()))
 
     def write():
-        record["cells"], record["rows"] = rows, _aggregate(rows, paper)
+        record["cells"], record["rows"] = rows, _aggregate(rows, paper, todo)
         record["peak_gpu_memory_bytes"] = _peak_memory()
         (out / f"{name}.json").write_text(json.dumps(record, indent=2) + "\n")
         (out / f"{name}.md").write_text(_markdown(record))
@@ -271,8 +291,9 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
 
 def _brief(result: dict) -> dict:
     keep = {k: result[k] for k in (*SUMMARY, "env_steps", "seconds") if k in result}
-    if "smoothness" in result:
-        keep["smoothness"] = {k: v for k, v in result["smoothness"].items() if not isinstance(v, dict | list)}
+    for k in ("rho_joint", "rho_cartesian", "configs_compared"):
+        if k in result.get("smoothness", {}):
+            keep[k] = result["smoothness"][k]
     return keep
 
 
