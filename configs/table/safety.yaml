@@ -15,10 +15,11 @@ scales:
     train: [algo.num_envs=128, algo.total_steps=1000000, algo.buffer_size=500000, algo.batch_size=1024,
             algo.grad_updates_per_step=4, algo.num_chunks=10, eval_episodes=256]
     evaluate: {n_configs: 500, repeats: 10, safety_configs: 1000, batch: 5000}
-  cpu:
-    train: [algo.num_envs=16, algo.total_steps=100000, algo.num_chunks=5, eval_episodes=64]
+  cpu:                            # about 40 minutes on two cores: SAC, both rows, one seed
+    train: [algo.num_envs=16, algo.total_steps=150000, algo.num_chunks=5, eval_episodes=64]
     evaluate: {n_configs: 100, repeats: 4, safety_configs: 200, batch: 1000}
     envs: [panda, panda_cuboid]
+    algos: [sac]
     seeds: [0]
   smoke:
     train: [algo.num_envs=4, algo.total_steps=200, algo.num_chunks=2, algo.learning_starts=0,
