@@ -74,7 +74,7 @@ def load(bundle: Path) -> Policy:
         if not (bundle / name).is_file():
             raise cli.UsageError(f"{bundle} is not a policy bundle: {name} is missing")
     cfg = config.from_saved(yaml.safe_load((bundle / "config.yaml").read_text()), bundle)
-    env, learner = runs.build(cfg)
+    env, learner = runs.build(cfg, check=False)
     template = runs.Program(learner, 1).template(cfg.run.seed)
     leaves, treedef = jax.tree.flatten(template)
     with np.load(bundle / "policy.npz", allow_pickle=False) as saved:

@@ -140,7 +140,7 @@ def _finished(cell: Cell) -> bool:
     path = runs.RunDir(cell.cfg.run_dir).train_eval
     if not path.is_file():
         return False
-    _, learner = runs.build(cell.cfg)
+    _, learner = runs.build(cell.cfg, check=False)
     return json.loads(path.read_text()).get("env_steps") == learner.total_steps
 
 

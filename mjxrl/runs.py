@@ -51,11 +51,13 @@ class RunDir:
     export = property(lambda self: self.path / "export")
 
 
-def build(cfg: config.Config):
-    """The environment and the learner a config describes."""
+def build(cfg: config.Config, check: bool = True):
+    """The environment and the learner a config describes; with `check` (before training), a
+    configuration whose problems cannot be drawn is refused (`Task.check_satisfiable`)."""
     env = ENVS.get(cfg.env_name).factory(cfg.env)
     try:
-        env.check_satisfiable()
+        if check:
+            env.check_satisfiable()
     except ValueError as e:
         raise UsageError(f"env={cfg.env_name}: {e}") from None
     try:
@@ -218,7 +220,7 @@ def load(run_dir: Path, seed_index: int = 0) -> Run:
     cfg = read_config(run_dir)
     if not 0 <= seed_index < cfg.run.seeds:
         raise UsageError(f"seed_index must be in [0, {cfg.run.seeds}), got {seed_index}")
-    env, learner = build(cfg)
+    env, learner = build(cfg, check=False)  # it was checked before it trained
     program = Program(learner, cfg.run.seeds)
     checkpointer = Checkpointer(RunDir(run_dir).checkpoints, keep=cfg.run.keep_checkpoints, create=False)
     try:

@@ -20,7 +20,7 @@ from agents import rollout
 from envs.brax_env import BraxConfig, BraxEnv
 from envs.omni.primitive import OmniPrimitive, PrimitiveConfig
 from envs.panda.reach import PandaReach, ReachConfig
-from mjxrl import cli, config, curves, evaluate, logger, navigate, plan, plot, runs, train
+from mjxrl import cli, config, curves, driver, evaluate, logger, navigate, plan, plot, runs, train
 from planners import grid_vi, maps
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -136,7 +136,7 @@ def test_the_minimum_budget_hint_is_the_real_minimum(capsys):
 
 
 def test_progress_says_compiling_then_a_rate_and_an_eta_in_80_columns(capsys):
-    display = train.Display(199_760)
+    display = driver.Display(199_760)
     display.stage("compiling")
     row = {"env_steps": 9_988, "steps_per_second": 12_345.6, "return": -3.21, "success_rate": 0.5}
     display.update(row, 123.4)
@@ -192,7 +192,7 @@ def test_a_chunk_without_finished_episodes_logs_a_gap(tmp_path):
     metrics = {"episodes": jnp.zeros(5), "episode": {"return": jnp.zeros(5), "success": jnp.zeros(5)}, "q": jnp.ones(5)}
     summary = rollout.summarise(metrics)
     assert math.isnan(float(summary["episode"]["return"])) and float(summary["q"]) == 1.0
-    row = {"env_steps": 10, "wall_time": 1.0, "steps_per_second": 5.0, **train._row(summary, 1)}
+    row = {"env_steps": 10, "wall_time": 1.0, "steps_per_second": 5.0, **driver.row(summary, 1)}
     assert math.isnan(row["return"]) and math.isnan(row["success_rate"])
     log = logger.RunLogger(tmp_path / "metrics.csv", tmp_path / "tb")
     log.log(row)

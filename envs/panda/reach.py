@@ -209,14 +209,15 @@ class PandaReach(Task):
         until one satisfies the scene: every configuration does (`check_satisfiable` refuses a scene
         where none can).
         """
-        problem, ok = self._draw(key)
 
-        def again(carry):
+        def draw(carry):  # the first draw from `key` itself, then from keys split off it
             k, _, _ = carry
-            k, sub = jax.random.split(k)
-            return (k, *self._draw(sub))
+            problem, ok = self._draw(k)
+            return jax.random.split(k)[0], problem, ok
 
-        _, problem, _ = jax.lax.while_loop(lambda c: ~c[2], again, (jax.random.fold_in(key, 1), problem, ok))
+        # the draw is traced once, inside the loop (its body runs at least once)
+        blank = jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), jax.eval_shape(self._draw, key)[0])
+        _, problem, _ = jax.lax.while_loop(lambda c: ~c[2], draw, (key, blank, jnp.asarray(False)))
         return problem
 
     def _draw(self, key: jax.Array) -> tuple[dict, jax.Array]:
