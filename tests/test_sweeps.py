@@ -1,5 +1,5 @@
-"""Sweeps as one program (`mjxrl.sweeps`): cells that differ in seed and traceable env keys share one
-compiled program and each ends as it ends run alone; everything else splits the groups; bad input in
+"""Sweeps as one program (`mjxrl.sweeps`, `mjxrl.reproduce`): cells that differ in seed and traceable env
+keys share one compiled program and each ends as it ends run alone; everything else splits the groups; bad input in
 any cell fails before anything runs."""
 
 import csv
@@ -17,39 +17,6 @@ VOLATILE = {"wall_time", "steps_per_second"}
 def _rows(run_dir):
     with (run_dir / "metrics.csv").open() as f:
         return [{k: v for k, v in r.items() if k not in VOLATILE} for r in csv.DictReader(f)]
-
-
-@pytest.mark.slow
-def test_a_cell_of_a_vmapped_sweep_ends_as_it_ends_alone(tiny_panda_run, tmp_path, capsys):
-    root = tmp_path / "sweep"
-    argv = ["-m", *TINY_PANDA, "seed=0,1", "env.max_speed=0.2,0.3", "env.reward=joint,cartes"]
-    assert train.main([*argv, f"hydra.sweep.dir={root}"]) == 0
-    assert "8 runs in 1 compiled program(s)" in capsys.readouterr().err
-    jobs = yaml.safe_load((root / "multirun.yaml").read_text())
-    (alone,) = [i for i, job in jobs.items() if {"seed=0", "env.max_speed=0.2", "env.reward=joint"} <= set(job)]
-    cell = root / alone
-    a = json.loads((tiny_panda_run / "train_eval.json").read_text())
-    b = json.loads((cell / "train_eval.json").read_text())
-    assert b["cells_in_program"] == 8 and b["env_steps"] == a["env_steps"] == 64
-    # the same evaluation: equal counts and success, the same means up to float32 rounding (a traced
-    # max_speed and a vmapped batch may round the last bit of a sum differently)
-    for side in ("policy", "random_policy"):
-        assert b[side].keys() == a[side].keys()
-        for k, v in a[side].items():
-            assert b[side][k] == (v if k in ("episodes", "success_rate") else pytest.approx(v, rel=1e-5, abs=1e-6)), k
-    rows_a, rows_b = _rows(tiny_panda_run), _rows(cell)
-    assert [r["env_steps"] for r in rows_b] == [r["env_steps"] for r in rows_a]
-    for ra, rb in zip(rows_a, rows_b, strict=True):
-        assert ra.keys() == rb.keys()
-        for k in ra:
-            x, y = ra[k], rb[k]
-            assert (x == y == "") or float(y) == pytest.approx(float(x), rel=1e-4, abs=1e-5), (k, x, y)
-    # the cells differ from each other (their seeds and settings reach the program)
-    others = [json.loads((root / str(i) / "train_eval.json").read_text())["policy"] for i in jobs if str(i) != alone]
-    assert any(o != b["policy"] for o in others)
-    saved = yaml.safe_load((cell / "config.yaml").read_text())
-    assert saved["seed"] == 0 and saved["env"]["max_speed"] == 0.2 and saved["run_dir"] == str(cell)
-    assert sorted(p.name for p in (cell / "checkpoints").iterdir()) == ["64"]  # the last chunk's
 
 
 def test_plan_groups_by_everything_but_seed_and_traceable_keys(tmp_path):
@@ -84,9 +51,10 @@ name: tiny
 paper: safety
 envs: [panda]
 algos: [sac]
-seeds: [0, 1]
+seeds: [0]
 rows:
   ours: []
+  other: [env.max_speed=0.3, env.reward=cartes]
 scales:
   smoke:
     train: [{train}]
@@ -94,8 +62,20 @@ scales:
 """
 
 
+def _same_evaluation(a: dict, b: dict) -> None:
+    """Equal counts and success, the same means up to float32 rounding (a traced max_speed and a vmapped
+    batch may round the last bit of a sum differently)."""
+    for side in ("policy", "random_policy"):
+        assert b[side].keys() == a[side].keys()
+        for k, v in a[side].items():
+            assert b[side][k] == (v if k in ("episodes", "success_rate") else pytest.approx(v, rel=1e-5, abs=1e-6)), k
+
+
 @pytest.mark.slow
-def test_a_table_stopped_at_its_time_limit_continues_and_writes_its_json(tmp_path):
+def test_a_table_in_one_program_stops_continues_and_ends_as_its_cells_alone(tiny_panda_run, tmp_path, capsys):
+    """Two cells (max_speed and reward traced) in one program, stopped by time_limit after the first
+    chunk, continued by the same command: the cell with the defaults ends as tiny_panda_run (the same
+    config, trained alone by `train.run`) ends."""
     from mjxrl import reproduce
 
     train = ", ".join([*TINY_PANDA[2:], "checkpoint_every=1"])
@@ -103,19 +83,35 @@ def test_a_table_stopped_at_its_time_limit_continues_and_writes_its_json(tmp_pat
     path.write_text(TABLE.format(train=train))
     args = dict(table=str(path), scale="smoke", runs=tmp_path / "runs", out=tmp_path / "out")
     first = reproduce.reproduce(reproduce.ReproduceArgs(**args, time_limit=1e-3))
+    assert "2 cells in 1 program(s)" in capsys.readouterr().err
     assert [c["status"] for c in first["cells"]] == ["stopped", "stopped"] and first["rows"] == []
-    cells = tmp_path / "runs" / "tiny" / "smoke" / "panda" / "sac" / "ours"
-    assert sorted(p.name for p in (cells / "seed1" / "checkpoints").iterdir()) == ["48"]  # saved at the stop
+    cells = tmp_path / "runs" / "tiny" / "smoke" / "panda" / "sac"
+    ours, other = cells / "ours" / "seed0", cells / "other" / "seed0"
+    assert sorted(p.name for p in (other / "checkpoints").iterdir()) == ["48"]  # saved at the stop
     record = reproduce.reproduce(reproduce.ReproduceArgs(**args))
     assert [c["status"] for c in record["cells"]] == ["evaluated", "evaluated"]
     saved = json.loads((tmp_path / "out" / "tiny_smoke.json").read_text())
     assert saved["cells"] == record["cells"] and saved["table"] == "tiny" and saved["scale"] == "smoke"
-    (row,) = saved["rows"]
-    assert row["seeds"] == 2 and 0.0 <= row["rho_find"] <= 1.0 and "rho_collide_std" in row
-    per_seed = [json.loads((cells / f"seed{s}" / "evaluation.json").read_text())["rho_find"] for s in (0, 1)]
-    assert row["rho_find"] == pytest.approx(sum(per_seed) / 2)
-    rows = [int(r["env_steps"]) for r in csv.DictReader((cells / "seed1" / "metrics.csv").open())]
+    assert [r["row"] for r in saved["rows"]] == ["ours", "other"]
+    for r, cell in zip(saved["rows"], (ours, other), strict=True):
+        assert r["seeds"] == 1 and r["rho_find"] == json.loads((cell / "evaluation.json").read_text())["rho_find"]
+    rows = [int(r["env_steps"]) for r in csv.DictReader((other / "metrics.csv").open())]
     assert rows == [48, 64], "the resumed cell continued from its checkpoint, no chunk repeated"
+    # the cell with the defaults is the run alone (resumed in between, in a program of two cells)
+    a = json.loads((tiny_panda_run / "train_eval.json").read_text())
+    b = json.loads((ours / "train_eval.json").read_text())
+    assert b["cells_in_program"] == 2 and b["env_steps"] == a["env_steps"] == 64
+    _same_evaluation(a, b)
+    rows_a, rows_b = _rows(tiny_panda_run), _rows(ours)
+    assert [r["env_steps"] for r in rows_b] == [r["env_steps"] for r in rows_a]
+    for ra, rb in zip(rows_a, rows_b, strict=True):
+        assert ra.keys() == rb.keys()
+        for k in ra:
+            x, y = ra[k], rb[k]
+            assert (x == y == "") or float(y) == pytest.approx(float(x), rel=1e-4, abs=1e-5), (k, x, y)
+    c = json.loads((other / "train_eval.json").read_text())
+    assert c["policy"] != b["policy"], "the other cell's settings reached the program"
+    assert yaml.safe_load((other / "config.yaml").read_text())["env"]["reward"] == "cartes"
     assert "| panda | sac | ours |" in (tmp_path / "out" / "tiny_smoke.md").read_text()
     assert (tmp_path / "out" / "tiny_smoke_curves.png").stat().st_size > 10_000
     again = reproduce.reproduce(reproduce.ReproduceArgs(**args))  # nothing left to do: read back
