@@ -48,7 +48,11 @@ def learning_curves(run_dirs: list[Path], out: Path, labels: list[str] | None = 
                 ax.set_ylabel(name)
                 ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
-    fig.suptitle("learning curves (band: one standard deviation over seeds)", fontsize=10)
+    return _save(fig, "learning curves (band: one standard deviation over seeds)", out)
+
+
+def _save(fig, title: str, out: Path) -> Path:
+    fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -86,10 +90,4 @@ def seed_bands(groups: dict[str, dict[str, list[Path]]], out: Path, key: str = "
     for ax in axes[:, 0]:
         ax.set_ylabel(key.replace("_", " "))
     title = f"{key.replace('_', ' ')} during training: mean over seeds (count), band one standard deviation"
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(fig, title, out)

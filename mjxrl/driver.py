@@ -2,6 +2,7 @@
 the progress display, a chunk's CSV row, the summary of evaluation episodes."""
 
 import datetime
+import time
 
 import jax
 import numpy as np
@@ -110,3 +111,16 @@ def row(metrics: dict, seeds: int) -> dict:
                 row[f"{k}_std"] = float(np.nanstd(flat[k])) if np.isfinite(flat[k]).any() else float("nan")
                 row.update({f"{k}_seed{i}": float(x) for i, x in enumerate(flat[k])})
     return row
+
+
+def chunk(program, state, iterations: int, display: "Display"):
+    """One training chunk of `program` (a `runs.Program` or a `sweeps.Group`), compiled first if need be:
+    (state, metrics on the host, compile seconds, training seconds)."""
+    if not program.compiled(iterations):
+        display.stage("compiling")
+    compile_s = program.compile(state, iterations)
+    display.stage("training")
+    tick = time.perf_counter()
+    state, metrics = program.train(state, iterations)
+    metrics = jax.device_get(metrics)
+    return state, metrics, compile_s, time.perf_counter() - tick

@@ -10,8 +10,8 @@ compiles once (its reset and warm-up, one training chunk, one final evaluation) 
 holds. Every cell writes the run directory `python -m mjxrl.train` writes (`mjxrl.runs`), so every
 other command reads it as if it had run alone, and ends as that run alone ends (tests/test_sweeps.py).
 
-`train(cfgs, time_limit=S)` stops at the first chunk boundary after S seconds (after one chunk at
-least), with every cell of the running group saved; called again with the same cells
+`train_group(cfgs, deadline)` stops at the first chunk boundary after S seconds (after one chunk at
+least), with every cell of the group saved; called again with the same cells
 (`resume=true`), it continues each from its checkpoints. A cell whose losses turn non-finite is
 marked `diverged` and trains on beside the others (its lane of the program cannot touch theirs).
 """
@@ -107,8 +107,11 @@ class Group:
         """The shapes of one cell's state (what each cell's checkpoints hold)."""
         return jax.eval_shape(self.learner.init, self.keys[0])
 
+    def compiled(self, iterations: int) -> bool:
+        return iterations in self._train
+
     def compile(self, state, iterations: int) -> float:
-        if iterations in self._train:
+        if self.compiled(iterations):
             return 0.0
         tick = time.perf_counter()
         fn = jax.vmap(lambda s, v: self.learner_of(v).train(s, iterations))
@@ -213,14 +216,8 @@ def train_group(cfgs: list[config.Config], deadline: float = float("inf"), conso
         try:
             while (done := learner.iterations_done(driver.env_steps(state))) < learner.iterations:
                 iterations = min(learner.chunk_iterations, learner.iterations - done)
-                if iterations not in group._train:
-                    display.stage("compiling")
-                compile_time += group.compile(state, iterations)
-                display.stage("training")
-                t0 = time.perf_counter()
-                state, metrics = group.train(state, iterations)
-                metrics = jax.device_get(metrics)
-                elapsed = time.perf_counter() - t0
+                state, metrics, compile_s, elapsed = driver.chunk(group, state, iterations, display)
+                compile_time += compile_s
                 train_time += elapsed
                 chunk += 1
                 trained += iterations * learner.steps_per_iteration
@@ -290,21 +287,4 @@ def train_group(cfgs: list[config.Config], deadline: float = float("inf"), conso
                 "train_seconds": round(train_time, 2),
             }
         )
-    return out
-
-
-def train(cfgs: list[config.Config], time_limit: float | None = None, console: Console | None = None) -> list[dict]:
-    """Every cell of `cfgs`, group by group (see `plan`; no cell may have seeds > 1 or devices > 1);
-    per cell what `train_group` returns."""
-    console = console or Console(stderr=True)
-    deadline = time.time() + time_limit if time_limit else float("inf")
-    out: list[dict | None] = [None] * len(cfgs)
-    groups = plan(cfgs)
-    for n, index in enumerate(groups):
-        cells = [cfgs[i] for i in index]
-        if cells[0].run.seeds > 1 or cells[0].run.devices != "1":
-            raise UsageError(f"{cells[0].run_dir}: a sweep's cells train one seed on one device (list seed=a,b,c)")
-        console.print(f"[group {n + 1}/{len(groups)}] {len(cells)} cell(s): {', '.join(str(c.run_dir) for c in cells)}")
-        for i, row in zip(index, train_group(cells, deadline, console), strict=True):
-            out[i] = row
     return out
