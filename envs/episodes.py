@@ -15,6 +15,12 @@ from envs.base import Protocol
 Policy = Callable[[jax.Array, jax.Array], jax.Array]
 
 
+def as_argument(act: Callable) -> jax.tree_util.Partial:
+    """`act` as a pytree a jitted program can take as an argument: a `jax.tree_util.Partial` as it is
+    (its bound arrays, the weights, become the program's inputs), any other callable wrapped whole."""
+    return act if isinstance(act, jax.tree_util.Partial) else jax.tree_util.Partial(act)
+
+
 def run(
     env: Env,
     policy: Policy,

@@ -5,13 +5,20 @@
 The navigation paper's two layers, run in MJX: value iteration on the grid map (`grid_vi`) picks
 the primitive for the robot's cell; the learned primitive policy (`mjxrl.primitives`, trained by
 `benchmarks/omni_primitives.py`) drives the base there in the physics, aiming at the destination
-cell's centre; after each primitive the robot's cell is re-estimated from its pose. Obstacles the
-map does not show appear on the way (`obstacles` of them per run, put on the run's first planned
-path); before each primitive, those within `sensing` m of the robot are revealed, and a revealed
-obstacle triggers replanning (value iteration warm-started from the previous values). Runs are batched: `n` runs,
-each with its own start, goal and hidden obstacles, go in lockstep through one compiled planner
-call and one compiled primitive call per step. A run ends at the goal cell (success), in collision
-(a pose inside an occupied cell), stuck (no valid primitive) or after `max_primitives`.
+cell's centre; after each primitive the robot's cell is re-estimated from its pose.
+
+The base is a disc of `radius` m (the Robotino's 0.185 m, more than half a 0.25 m cell). The planner
+plans on the map inflated by it (`maps.inflate`: the cells whose centre lies within the radius of an
+occupied cell are closed too, so a wall closes its eight neighbours), and the footprint is checked
+against the true map at every control step of the physics (`maps.disc_hits`). Obstacles the map does
+not show appear on the way (`obstacles` one-cell obstacles per run, put on the run's first planned path
+where they leave the goal reachable for the base); before each primitive, those within `sensing` m of
+the robot are revealed, and a revealed obstacle triggers replanning (value iteration warm-started
+from the previous values). Runs are batched: `n` runs, each with its own start, goal and hidden
+obstacles, go in lockstep through one compiled planner call and one compiled primitive call per
+step. A run ends at the goal cell (success), in collision (the footprint touches an occupied cell),
+stuck (no valid primitive) or after `max_primitives`. `variant=kinematic` drives the primitives with
+the drive-kinematics controller (`mjxrl.primitives.kinematic`) instead of a learned policy.
 
 Writes `DIR/navigation.json`: success_rate, mean time_to_goal_s (primitives x the primitive's
 duration), final_error_m (distance to the goal cell's centre), replans, replan_latency_ms (the
@@ -33,16 +40,18 @@ from envs.base import Camera, Marker
 from mjxrl import cli, policies, primitives, runtime
 from mjxrl import video as media
 from planners import grid_vi, maps
+from robots import omni
 
 
 @dataclasses.dataclass(frozen=True)
 class NavigateArgs:
     map: Path = cli.required("FILE")  # an ASCII .txt map or a ROS map_server .yaml (see planners/maps.py)
-    variant: str = "no_payload"  # a name in the primitive library, or a policy bundle directory
+    variant: str = "no_payload"  # a name in the primitive library, `kinematic`, or a policy bundle directory
     n: int = 1  # runs, in lockstep
     start: str | None = None  # r,c; default: the map's S mark, else a random free cell per run
     goal: str | None = None  # r,c; default: the map's G mark, else a random free cell per run
     obstacles: int = 2  # hidden one-cell obstacles per run, on its first planned path
+    radius: float = omni.BASE_RADIUS  # m: the base's disc footprint; 0 checks the cell of each pose only
     sensing: float = 1.25  # m: hidden obstacles this close are revealed before a primitive (a long one reaches 1 m)
     max_primitives: int = 40
     seed: int = 0
@@ -53,42 +62,95 @@ class NavigateArgs:
     def __post_init__(self):
         if self.n < 1 or self.max_primitives < 1:
             raise ValueError("n and max_primitives must be >= 1")
-        if self.obstacles < 0 or self.sensing < 0:
-            raise ValueError("obstacles and sensing must be >= 0")
+        if self.obstacles < 0 or self.sensing < 0 or self.radius < 0:
+            raise ValueError("obstacles, sensing and radius must be >= 0")
         for key in ("start", "goal"):
             if getattr(self, key) is not None:
                 cli.parse_cell(getattr(self, key), key)
 
 
 def _endpoints(m: maps.Map, args: NavigateArgs, rng: np.random.Generator, n: int):
-    free = np.argwhere(~m.occupied)
+    """Starts and goals [n, 2]: the given cells (or the map's S/G marks), else random cells the base can
+    stand in, each goal reachable from its start on the map inflated by the base's radius."""
+    blocked = maps.inflate(m, m.occupied, args.radius)
     h, w = m.occupied.shape
-    out = []
+    fixed = {}
     for key, mark in (("start", "S"), ("goal", "G")):
         given = getattr(args, key)
-        fixed = cli.parse_cell(given, key) if given is not None else m.marks.get(mark)
-        if fixed is not None:
-            r, c = fixed
+        cell = cli.parse_cell(given, key) if given is not None else m.marks.get(mark)
+        if cell is not None:
+            r, c = cell
             if not (0 <= r < h and 0 <= c < w) or m.occupied[r, c]:
                 raise cli.UsageError(f"{key} {r},{c} is outside the {h} x {w} map or occupied")
-            out.append(np.tile(np.array(fixed), (n, 1)))
+            if blocked[r, c]:
+                raise cli.UsageError(
+                    f"{key} {r},{c} is within the base's radius ({args.radius} m) of an obstacle; "
+                    f"pick a cell at least two cells from any '#'"
+                )
+            fixed[key] = (r, c)
+    if "start" in fixed and "goal" in fixed and not maps.reachable(blocked, fixed["start"])[fixed["goal"]]:
+        raise cli.UsageError(f"goal {fixed['goal']} cannot be reached from start {fixed['start']} by the base")
+    free = [tuple(c) for c in np.argwhere(~blocked)]
+    starts, goals = [], []
+    for _ in range(n):
+        for _ in range(1000):
+            start = fixed.get("start") or free[rng.integers(len(free))]
+            region = maps.reachable(blocked, start)
+            region[start] = False
+            if "goal" in fixed:
+                goal = fixed["goal"] if region[fixed["goal"]] else None
+            else:
+                cells = np.argwhere(region)
+                goal = tuple(cells[rng.integers(len(cells))]) if len(cells) else None
+            if goal is not None:
+                break
         else:
-            out.append(free[rng.integers(len(free), size=n)])
-    return out
+            raise cli.UsageError(f"no start and goal cells connected for the base on map {args.map}")
+        starts.append(start)
+        goals.append(goal)
+    return np.array(starts), np.array(goals)
 
 
-def place_obstacles(occupied, policy, start, goal, count, rng, cfg) -> np.ndarray:
-    """`count` hidden one-cell obstacles on the first planned path (not the first two or last cells)."""
-    hidden = np.zeros_like(occupied)
+def place_obstacles(m: maps.Map, policy, start, goal, count, rng, cfg, radius=omni.BASE_RADIUS) -> np.ndarray:
+    """`count` hidden one-cell obstacles on the first planned path (not its first two cells nor the goal),
+    each where the goal stays reachable from the start for a base of `radius` (fewer where no such cell is)."""
+    hidden = np.zeros_like(m.occupied)
     path, _, _ = grid_vi.extract_path(policy, tuple(start), tuple(goal), cfg)
     cells = []
     for (r0, c0), (r1, c1) in zip(path[:-1], path[1:], strict=True):  # every cell the path crosses
         n = abs(r1 - r0) + abs(c1 - c0)
         cells += [(r0 + (r1 - r0) // n * k, c0 + (c1 - c0) // n * k) for k in range(1, n + 1)]
     cells = [c for c in cells[2:-1] if c != tuple(goal)]
-    for i in rng.permutation(len(cells))[:count]:
-        hidden[cells[i]] = True
+    placed = 0
+    for i in rng.permutation(len(cells)):
+        if placed == count:
+            break
+        trial = hidden.copy()
+        trial[cells[i]] = True
+        blocked = maps.inflate(m, m.occupied | trial, radius)
+        if not blocked[tuple(start)] and maps.reachable(blocked, tuple(start))[tuple(goal)]:
+            hidden, placed = trial, placed + 1
     return hidden
+
+
+def _plan_map(m: maps.Map, known: np.ndarray, radius: float) -> np.ndarray:
+    return np.stack([maps.inflate(m, k, radius) for k in known])
+
+
+def _standing_cell(m: maps.Map, blocked: np.ndarray, xy) -> tuple[int, int]:
+    """The cell the base stands in; where its pose lies in a cell the plan closed (its footprint clear of
+    the true map), the nearest open cell of the 3 x 3 around it, so that the plan goes on from there."""
+    r, c = maps.world_to_cell(m, xy)
+    h, w = blocked.shape
+    if not blocked[r, c]:
+        return r, c
+    near = [
+        (np.hypot(*np.subtract(maps.cell_center(m, (rr, cc)), xy)), (rr, cc))
+        for rr in range(r - 1, r + 2)
+        for cc in range(c - 1, c + 2)
+        if 0 <= rr < h and 0 <= cc < w and not blocked[rr, cc]
+    ]
+    return min(near)[1] if near else (r, c)
 
 
 def make_executor(env, act):
@@ -105,7 +167,9 @@ def make_executor(env, act):
     return jax.jit(run)
 
 
-def navigate(m: maps.Map, act, env, starts, goals, hidden, cfg, sensing, max_primitives) -> dict:
+def navigate(
+    m: maps.Map, act, env, starts, goals, hidden, cfg, sensing, max_primitives, radius=omni.BASE_RADIUS
+) -> dict:
     """Run len(starts) navigations in lockstep; per run its record, and the batch's timings."""
     n = starts.shape[0]
     h, w = m.occupied.shape
@@ -116,7 +180,7 @@ def navigate(m: maps.Map, act, env, starts, goals, hidden, cfg, sensing, max_pri
     goals_j = jnp.asarray(goals, jnp.int32)
     values = jnp.zeros((n, h, w), jnp.float32)
     tick = time.perf_counter()
-    sol = jax.block_until_ready(solve(jnp.asarray(known), goals_j, values))
+    sol = jax.block_until_ready(solve(jnp.asarray(_plan_map(m, known, radius)), goals_j, values))
     first_solve_s = time.perf_counter() - tick
     centers = lambda cells: np.array([maps.cell_center(m, tuple(c)) for c in cells])  # noqa: E731
     pose = np.concatenate([centers(starts), np.zeros((n, 1))], 1)
@@ -140,7 +204,7 @@ def navigate(m: maps.Map, act, env, starts, goals, hidden, cfg, sensing, max_pri
         if changed.any():
             replans += changed
             tick = time.perf_counter()
-            sol = jax.block_until_ready(solve(jnp.asarray(known), goals_j, sol.values))
+            sol = jax.block_until_ready(solve(jnp.asarray(_plan_map(m, known, radius)), goals_j, sol.values))
             replan_ms.append((time.perf_counter() - tick) * 1e3)
         policy = np.asarray(sol.policy)
         moves = policy[np.arange(n), cell[:, 0], cell[:, 1]]
@@ -163,14 +227,14 @@ def navigate(m: maps.Map, act, env, starts, goals, hidden, cfg, sensing, max_pri
             inside = [(0 <= r < h and 0 <= c < w) for r, c in trail]
             record[i]["primitives"].append(grid_vi.NAMES[moves[i]])
             record[i]["poses"] += poses[i].tolist()
-            hit = [not ok or truth[i][rc] for ok, rc in zip(inside, trail, strict=True)]
-            if any(hit):
+            hit = ~np.array(inside) | maps.disc_hits(m, truth[i], poses[i][:, :2], radius)
+            if hit.any():
                 status[i] = "collision"
                 # where it hit: the pose of the first control step in an occupied cell
-                record[i]["collision_at"] = len(record[i]["poses"]) - len(trail) + hit.index(True)
+                record[i]["collision_at"] = len(record[i]["poses"]) - len(trail) + int(np.argmax(hit))
                 continue
             pose[i] = final[i]
-            cell[i] = trail[-1]
+            cell[i] = _standing_cell(m, maps.inflate(m, known[i], radius), final[i, :2])
             record[i]["cells"].append(cell[i].tolist())
             if tuple(cell[i]) == tuple(goals[i]):
                 status[i] = "success"
@@ -301,20 +365,22 @@ def _main(argv: list[str]) -> int:
     rng = np.random.default_rng(args.seed)
     n = args.n
     starts, goals = _endpoints(m, args, rng, n)
-    first = grid_vi.solve_batch(jnp.asarray(np.repeat(m.occupied[None], n, 0)), jnp.asarray(goals, jnp.int32), cfg)
+    plan_map = maps.inflate(m, m.occupied, args.radius)
+    first = grid_vi.solve_batch(jnp.asarray(np.repeat(plan_map[None], n, 0)), jnp.asarray(goals, jnp.int32), cfg)
     hidden = np.stack(
         [
-            place_obstacles(m.occupied, np.asarray(first.policy[i]), starts[i], goals[i], args.obstacles, rng, cfg)
+            place_obstacles(m, np.asarray(first.policy[i]), starts[i], goals[i], args.obstacles, rng, cfg, args.radius)
             for i in range(n)
         ]
     )
     tick = time.perf_counter()
-    result = navigate(m, act, env, starts, goals, hidden, cfg, args.sensing, args.max_primitives)
+    result = navigate(m, act, env, starts, goals, hidden, cfg, args.sensing, args.max_primitives, args.radius)
     result.update(
         seconds=round(time.perf_counter() - tick, 2),
         map=str(args.map),
         policy=source,
         sensing_m=args.sensing,
+        radius_m=args.radius,
         obstacles_per_run=args.obstacles,
         grid=dataclasses.asdict(cfg),
     )

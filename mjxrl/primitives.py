@@ -3,13 +3,18 @@
 Trained policies are saved as bundles (`mjxrl.policies`) under `envs/omni/policies/<variant>/`
 (`no_payload`, `payload`); `load(variant)` returns a `Library` whose `act(obs)` drives any of the
 eight primitives, picked by name through `index(name)` and an episode of the env's `problem`.
-The table of their errors is `envs.omni.evaluation.table`.
+The table of their errors is `envs.omni.evaluation.table`. `kinematic()` is the baseline beside
+them: a proportional controller written from the drive kinematics, no learning.
 """
 
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import jax
+import jax.numpy as jnp
+
 from mjxrl import cli, policies
+from robots import omni
 from robots.omni import PRIMITIVE_INDEX, PRIMITIVES
 
 LIBRARY = Path(__file__).resolve().parents[1] / "envs" / "omni" / "policies"
@@ -29,7 +34,23 @@ class Library(NamedTuple):
         return PRIMITIVE_INDEX[name]
 
 
+def kinematic(gain: float = 0.7, max_speed: float = 0.2) -> Library:
+    """The drive-kinematics controller: body velocity = `gain` x the error to the goal (observed in the
+    body frame; translation clipped to `max_speed` m/s), mapped to wheel commands by the inverse
+    kinematics. A payload is not modelled: it is the analytic controller the paper's learning replaces."""
+    from envs.omni.primitive import OmniPrimitive, PrimitiveConfig
+
+    @jax.jit
+    def act(obs):
+        v = jnp.concatenate([jnp.clip(obs[:, :2] * gain, -max_speed, max_speed), obs[:, 2:3] * gain], 1)
+        return jnp.clip(omni.wheel_speeds(v) / omni.MAX_WHEEL_SPEED, -1.0, 1.0)
+
+    return Library(OmniPrimitive(PrimitiveConfig()), act, "kinematic", 0)
+
+
 def load(variant: str = "no_payload", root: Path = LIBRARY) -> Library:
+    if variant == "kinematic":
+        return kinematic()
     path = Path(root) / variant
     if not path.is_dir():
         known = sorted(p.name for p in Path(root).iterdir() if p.is_dir()) if Path(root).is_dir() else []

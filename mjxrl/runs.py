@@ -203,8 +203,12 @@ class Run(NamedTuple):
     env_steps: int
 
     def act(self):
-        """The deterministic policy `obs [B, obs_dim] -> action [B, act_dim]`, jitted (JAX arrays)."""
-        return jax.jit(lambda obs: self.learner.policy(self.state, obs))
+        """The deterministic policy `obs [B, obs_dim] -> action [B, act_dim]`, jitted (JAX arrays).
+
+        A `jax.tree_util.Partial` of the jitted policy and this run's state: a program that takes it as
+        an argument (the evaluation runners do) reads the weights as inputs rather than constants, so
+        every run of the same shapes shares one compiled program (and the persistent cache's copy)."""
+        return jax.tree_util.Partial(jax.jit(self.learner.policy), self.state)
 
 
 def read_config(run_dir: Path) -> config.Config:

@@ -148,3 +148,60 @@ def cell_center(m: Map, rc: tuple[int, int]) -> tuple[float, float]:
 def world_to_cell(m: Map, xy: tuple[float, float]) -> tuple[int, int]:
     h = m.occupied.shape[0]
     return (h - 1 - int(math.floor((xy[1] - m.origin[1]) / m.cell)), int(math.floor((xy[0] - m.origin[0]) / m.cell)))
+
+
+def disc_hits(m: Map, occupied: np.ndarray, xy, radius: float) -> np.ndarray:
+    """Whether a disc of `radius` m centred at each point `xy` [..., 2] (world m) touches an occupied
+    cell of `occupied` [H, W]. A map marks its obstacles; beyond its edge nothing is drawn, so nothing is
+    hit there (the planner keeps the centre inside the map).
+
+    Exact for a disc against squares: a cell is touched when its square's nearest point to the centre
+    lies within `radius` (touching counts). `radius=0` is the cell the point lies in."""
+    xy = np.asarray(xy, float)
+    h, w = occupied.shape
+    k = int(math.ceil(radius / m.cell)) + 1
+    padded = np.pad(np.asarray(occupied, bool), k, constant_values=False)
+    u = (xy[..., 0] - m.origin[0]) / m.cell  # columns from the map's left edge
+    v = (xy[..., 1] - m.origin[1]) / m.cell  # rows from the map's bottom edge
+    c0, b0 = np.floor(u).astype(int), np.floor(v).astype(int)
+    hit = np.zeros(xy.shape[:-1], bool)
+    for db in range(-k, k + 1):
+        for dc in range(-k, k + 1):
+            c, b = c0 + dc, b0 + db
+            dx = np.maximum(np.maximum(c - u, u - (c + 1)), 0.0)
+            dy = np.maximum(np.maximum(b - v, v - (b + 1)), 0.0)
+            near = np.hypot(dx, dy) * m.cell <= radius
+            rows = np.clip(h - 1 - b + k, 0, h + 2 * k - 1)
+            cols = np.clip(c + k, 0, w + 2 * k - 1)
+            hit |= near & padded[rows, cols]
+    return hit
+
+
+def inflate(m: Map, occupied: np.ndarray, radius: float) -> np.ndarray:
+    """The cells [H, W] a disc of `radius` m centred on the cell's centre cannot stand in: the occupied
+    cells and the cells near them. Planning on it keeps a
+    round robot's whole footprint clear at every cell it plans through (a 0.185 m base on 0.25 m cells:
+    an occupied cell blocks its eight neighbours)."""
+    h, w = occupied.shape
+    rows, cols = np.mgrid[0:h, 0:w]
+    centres = np.stack([m.origin[0] + (cols + 0.5) * m.cell, m.origin[1] + (h - 1 - rows + 0.5) * m.cell], -1)
+    return disc_hits(m, occupied, centres, radius)
+
+
+def reachable(blocked: np.ndarray, start: tuple[int, int]) -> np.ndarray:
+    """The cells [H, W] connected to `start` through free cells by one-cell moves (4-neighbourhood)."""
+    h, w = blocked.shape
+    seen = np.zeros((h, w), bool)
+    if blocked[start]:
+        return seen
+    seen[start] = True
+    frontier = [start]
+    while frontier:
+        nxt = []
+        for r, c in frontier:
+            for rr, cc in ((r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)):
+                if 0 <= rr < h and 0 <= cc < w and not seen[rr, cc] and not blocked[rr, cc]:
+                    seen[rr, cc] = True
+                    nxt.append((rr, cc))
+        frontier = nxt
+    return seen

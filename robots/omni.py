@@ -27,6 +27,7 @@ RPM_PER_MPS = 60.0 * GEAR / (2.0 * np.pi * WHEEL_RADIUS)  # k: motor rpm per m/s
 # The paper's action bound: +-827 motor rpm, i.e. 5.41 rad/s at the wheel (0.216 m/s rim speed).
 MAX_MOTOR_RPM = 827.0
 MAX_WHEEL_SPEED = MAX_MOTOR_RPM * 2.0 * np.pi / 60.0 / GEAR  # rad/s
+BASE_RADIUS = 0.185  # m: the chassis, a disc (robots/omni.xml); the footprint navigation checks
 
 
 # The eight movement primitives of the hierarchical navigation paper: name -> (dx, dy) in the

@@ -22,6 +22,7 @@ from envs.omni.primitive import OmniPrimitive, PrimitiveConfig
 from envs.panda.reach import PandaReach, ReachConfig
 from mjxrl import cli, config, curves, driver, evaluate, logger, navigate, plan, plot, runs, train
 from planners import grid_vi, maps
+from robots import omni
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -108,9 +109,10 @@ def test_a_collision_is_drawn_where_it_happened(tmp_path):
     assert len(driven) == run["collision_at"] + 1 <= len(run["poses"])
     h, w = m.occupied.shape
     cells = [maps.world_to_cell(m, (x, y)) for x, y, _ in driven]
-    last = cells[-1]
-    assert not (0 <= last[0] < h and 0 <= last[1] < w) or m.occupied[last], "the drawn path ends in the collision"
-    assert all(0 <= r < h and 0 <= c < w and not m.occupied[r, c] for r, c in cells[:-1]), "and is free before it"
+    inside = np.array([0 <= r < h and 0 <= c < w for r, c in cells])
+    touch = maps.disc_hits(m, m.occupied, driven[:, :2], omni.BASE_RADIUS)  # the footprint (tests/test_footprint.py)
+    assert not inside[-1] or touch[-1], "the drawn path ends in the collision"
+    assert inside[:-1].all() and not touch[:-1].any(), "and is free before it"
     navigate.plot(m, run, tmp_path / "nav.png")
     assert (tmp_path / "nav.png").stat().st_size > 10_000
 

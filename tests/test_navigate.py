@@ -1,7 +1,8 @@
 """Hierarchical navigation: value iteration picks primitives, the physics executes them, obstacles appear.
 
-The primitive controller here is a proportional one written from the drive kinematics (not the
-learned policies, which need the GPU run): the test is of the navigation loop around it.
+The primitive controller here is the drive-kinematics one (`primitives.kinematic`, not the learned
+policies, which need the GPU run): the test is of the navigation loop around it, with the base's
+footprint (a 0.185 m disc) checked against the map.
 """
 
 import os
@@ -11,34 +12,37 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from envs.omni.primitive import OmniPrimitive, PrimitiveConfig
-from mjxrl import navigate
+from mjxrl import navigate, primitives
 from planners import grid_vi, maps
 from robots import omni
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def proportional(obs):
-    v = jnp.concatenate([jnp.clip(obs[:, :2] * 0.7, -0.2, 0.2), obs[:, 2:3] * 0.7], 1)
-    return jnp.clip(omni.wheel_speeds(v) / omni.MAX_WHEEL_SPEED, -1.0, 1.0)
+def clearance(m, occupied, x, y):
+    """Distance (m) from (x, y) to the nearest occupied cell's square, cell by cell (independent of maps)."""
+    best = np.inf
+    for r, c in np.argwhere(occupied):
+        x0, y1 = maps.cell_center(m, (r, c))
+        dx = max(abs(x - x0) - m.cell / 2, 0.0)
+        dy = max(abs(y - y1) - m.cell / 2, 0.0)
+        best = min(best, np.hypot(dx, dy))
+    return best
 
 
 @pytest.fixture(scope="module")
 def result():
     m = maps.load(ROOT / "envs" / "omni" / "maps" / "lab.txt")
     cfg = grid_vi.GridConfig()
-    env = OmniPrimitive(PrimitiveConfig())
+    lib = primitives.kinematic()
     starts, goals = np.array([[0, 17], [8, 17], [0, 0]]), np.array([[8, 0], [0, 2], [8, 16]])
-    first = grid_vi.solve_batch(jnp.asarray(np.repeat(m.occupied[None], 3, 0)), jnp.asarray(goals), cfg)
+    plan_map = maps.inflate(m, m.occupied, omni.BASE_RADIUS)
+    first = grid_vi.solve_batch(jnp.asarray(np.repeat(plan_map[None], 3, 0)), jnp.asarray(goals), cfg)
     rng = np.random.default_rng(0)
     hidden = np.stack(
-        [
-            navigate.place_obstacles(m.occupied, np.asarray(first.policy[i]), starts[i], goals[i], 2, rng, cfg)
-            for i in range(3)
-        ]
+        [navigate.place_obstacles(m, np.asarray(first.policy[i]), starts[i], goals[i], 2, rng, cfg) for i in range(3)]
     )
-    return m, env, hidden, navigate.navigate(m, proportional, env, starts, goals, hidden, cfg, 1.25, 40)
+    return m, lib.env, hidden, navigate.navigate(m, lib.act, lib.env, starts, goals, hidden, cfg, 1.25, 40)
 
 
 def test_runs_reach_their_goals_around_obstacles_they_meet(result):
@@ -48,8 +52,8 @@ def test_runs_reach_their_goals_around_obstacles_they_meet(result):
         assert run["cells"][0] == run["start"] and run["cells"][-1] == run["goal"]
         assert hidden[i].sum() == 2 and run["replans"] >= 1
         truth = m.occupied | hidden[i]
-        for x, y, _ in run["poses"]:  # the base never entered an occupied cell
-            assert not truth[maps.world_to_cell(m, (x, y))]
+        for x, y, _ in run["poses"][::5]:  # the base's disc never touched an occupied cell
+            assert clearance(m, truth, x, y) > omni.BASE_RADIUS
         # each primitive moved the base one or four cells, as its name says
         for (r0, c0), (r1, c1), name in zip(run["cells"][:-1], run["cells"][1:], run["primitives"], strict=True):
             assert abs(r1 - r0) + abs(c1 - c0) == (4 if name.endswith("_1m") else 1)
@@ -76,6 +80,8 @@ def test_plot_and_video(result, tmp_path):
         (["map=envs/omni/maps/lab.txt", "variant=nonesuch"], "no primitive policies"),
         (["map=envs/omni/maps/lab.txt", "start=2,4", "variant=nonesuch"], "no primitive policies"),
         (["map=envs/omni/maps/lab.txt", "speed=3"], "unknown key 'speed'"),
+        (["map=envs/omni/maps/lab.txt", "radius=-0.1"], "radius must be >= 0"),
+        (["map=envs/omni/maps/lab.txt", "variant=kinematic", "start=1,3"], "within the base's radius (0.185 m)"),
     ],
 )
 def test_bad_input_is_one_line_with_status_2(args, message, capsys, monkeypatch):

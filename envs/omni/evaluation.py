@@ -27,11 +27,11 @@ def table(env, act: Callable, runs: int, seed: int) -> dict:
     """{primitive: figures} over `runs` episodes each of `act(obs [B, 18]) -> [B, 3]`."""
     problems, keys = _problems(env, runs, seed)
 
-    def run(problems, keys):
+    def run(problems, keys, act):
         state = jax.vmap(env.reset_to)(problems, keys)
         return episodes.run(env, lambda obs, _: act(obs), state, keys[0], env.episode_length)[0]
 
-    m = jax.device_get(jax.jit(run)(problems, keys))
+    m = jax.device_get(jax.jit(run)(problems, keys, episodes.as_argument(act)))
     out = {}
     for i, name in enumerate(env.primitive_names):
         sl = slice(i * runs, (i + 1) * runs)

@@ -32,17 +32,21 @@ def configuration_keys(seed: int, n: int, repeats: int) -> tuple[jax.Array, jax.
 def configurations(env, seed: int, n: int, repeats: int) -> tuple[dict, jax.Array]:
     """(problems [n], start keys [n * repeats]) of the rho_find part (see `configuration_keys`)."""
     problem_keys, start_keys = configuration_keys(seed, n, repeats)
-    return jax.vmap(env.sample_problem)(problem_keys), start_keys
+    return jax.jit(jax.vmap(env.sample_problem))(problem_keys), start_keys
 
 
 def runner(env, act: Callable):
-    """Jitted (problems [B], start keys [B]) -> final metrics [B] of one deterministic episode each."""
+    """Jitted (problems [B], start keys [B]) -> final metrics [B] of one deterministic episode each.
 
-    def run(problems, keys):
+    `act` goes in as an argument (`episodes.as_argument`): a policy carrying its weights as a
+    `jax.tree_util.Partial` compiles once for every run of its shapes."""
+
+    def run(problems, keys, act):
         state = jax.vmap(env.reset_to)(problems, keys)
         return episodes.run(env, lambda obs, _: act(obs), state, keys[0], env.episode_length)[0]
 
-    return jax.jit(run)
+    jitted, act = jax.jit(run), episodes.as_argument(act)
+    return lambda problems, keys: jitted(problems, keys, act)
 
 
 def run_problems(run, problems: dict, start_keys: jax.Array, size: int, progress=None) -> dict:
@@ -76,7 +80,7 @@ def evaluate(env, act: Callable, settings: Any, progress=None) -> dict:
     run, size = runner(env, act), min(settings.batch, max(n * r, m))
     find = run_problems(run, repeated, starts, size, report("rho_find episodes"))
     key_safe = jax.random.split(jax.random.PRNGKey(settings.seed))[1]
-    safe_problems = jax.vmap(env.sample_problem)(jax.random.split(jax.random.fold_in(key_safe, 0), m))
+    safe_problems = jax.jit(jax.vmap(env.sample_problem))(jax.random.split(jax.random.fold_in(key_safe, 0), m))
     safe_starts = jax.random.split(jax.random.fold_in(key_safe, 1), m)
     safe = run_problems(run, safe_problems, safe_starts, size, report("rho_collide episodes"))
 
@@ -110,7 +114,7 @@ def evaluate(env, act: Callable, settings: Any, progress=None) -> dict:
 def video_starts(env, settings: Any, k: int):
     """The first run of each of the first `k` rho_find configurations (batched State)."""
     problem_keys, start_keys = configuration_keys(settings.seed, settings.n_configs, settings.repeats)
-    problems = jax.vmap(env.sample_problem)(problem_keys[:k])
+    problems = jax.jit(jax.vmap(env.sample_problem))(problem_keys[:k])
     return jax.vmap(env.reset_to)(problems, start_keys[: k * settings.repeats : settings.repeats])
 
 

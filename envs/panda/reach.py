@@ -10,7 +10,8 @@ boost f(p) on success, with f one of
 
 Obstacles (`env.scene`, see `envs/panda/scene.py`) and the robot's own links are checked with the
 shared collision model (`robots.collision`) after every control step: a collision adds
-`collision_reward` (thesis: -1000) and, with `collision_ends`, ends the episode. Obstacles take no
+`collision_reward` (thesis: -1000) and, with `collision_ends`, ends the episode. `shaping` > 0 adds
+shaping x the step's progress towards the target (not in the thesis). Obstacles take no
 part in the MJX physics (the arm is not pushed back by them); the penalty and the episode's end are
 how the task knows them, as in the thesis. Sampled obstacle parameters are part of the observation.
 
@@ -56,6 +57,10 @@ class ReachConfig:
     # sent the critic's estimates astray), so the default is the boost's size. env.collision_reward=-1000
     # gives the thesis' setting.
     collision_reward: float = -10.0
+    # Added on every step: shaping x (the gripper's distance to the target before the step - after it),
+    # a difference of potentials: over an episode it sums to shaping x (start distance - final distance),
+    # so it pays for progress, never for wandering. 0 (the thesis): the sparse reward alone.
+    shaping: float = 0.0
     collision_ends: bool = True  # a collision ends the episode
     self_collision: bool = True  # collisions of the arm with itself count too
     clearance_obs: bool = False  # observe each link's distance to the nearest obstacle (9 values)
@@ -67,6 +72,7 @@ class ReachConfig:
         _check(self.distance_threshold > 0, "env.distance_threshold must be > 0", self.distance_threshold)
         _check(self.reward in REWARDS, f"env.reward must be one of {', '.join(REWARDS)}", self.reward)
         _check(self.step_penalty >= 0, "env.step_penalty must be >= 0", self.step_penalty)
+        _check(self.shaping >= 0, "env.shaping must be >= 0", self.shaping)
         _check(self.reset_actions >= 0, "env.reset_actions must be >= 0", self.reset_actions)
         _check(self.target_range >= 0, "env.target_range must be >= 0", self.target_range)
         _check(self.sim_dt > 0, "env.sim_dt must be > 0", self.sim_dt)
@@ -133,6 +139,7 @@ class PandaReach(Task):
         "collision_reward",
         "collision_ends",
         "target_range",
+        "shaping",
     )
     choices = {"reward": REWARDS}
 
@@ -318,6 +325,7 @@ class PandaReach(Task):
             boost = jnp.stack([jnp.zeros_like(jd), jd, cd, oc])[cfg.reward]
         reward = jnp.where(success, cfg.boost - boost, -cfg.step_penalty)
         reward = reward + jnp.where(collided, cfg.collision_reward, 0.0)
+        reward = reward + cfg.shaping * (jnp.linalg.norm(info["target"] - info["gripper_pos"]) - distance)
 
         done = (success | (collided & cfg.collision_ends)).astype(jnp.float32)
         new_info = {
