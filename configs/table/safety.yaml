@@ -9,7 +9,7 @@ algos: [sac, td3]
 seeds: [0, 1, 2]
 rows:
   thesis: [env.collision_reward=-1000, network=thesis]   # its reward and collision penalty, its networks
-  ours: [env.clearance_obs=true]                          # observed clearances, collision reward = the boost
+  ours: [env.clearance_obs=true, env.shaping=10]          # observed clearances, progress shaping, collision reward = the boost
 scales:
   gpu:
     train: [algo.num_envs=128, algo.total_steps=1000000, algo.buffer_size=500000, algo.batch_size=1024,

@@ -1,0 +1,45 @@
+seed: 2
+eval_seed: 1000003
+eval_episodes: 256
+network: default
+checkpoint_every: 5
+keep_checkpoints: 2
+seeds: 1
+resume: true
+devices: '1'
+env:
+  name: panda_wall
+  max_speed: 0.2
+  max_steps: 100
+  distance_threshold: 0.05
+  reward: joint
+  boost: 10.0
+  step_penalty: 0.1
+  reset_actions: 10
+  target_range: 0.7
+  ctrl_dt: 0.05
+  sim_dt: 0.01
+  scene: wall
+  collision_reward: -10.0
+  shaping: 10.0
+  collision_ends: true
+  self_collision: true
+  clearance_obs: true
+  target_tries: 256
+algo:
+  name: sac
+  total_steps: 1000000
+  num_envs: 128
+  learning_starts: 2000
+  grad_updates_per_step: 4
+  batch_size: 1024
+  buffer_size: 500000
+  learning_rate: 0.0003
+  discount: 0.99
+  tau: 0.005
+  init_alpha: 0.05
+  target_entropy: null
+  reward_scale: 1.0
+  normalize_observations: true
+  num_chunks: 10
+run_dir: /tmp/runs/safety_wall_shaping/gpu/panda_wall/sac/shaped10/seed2
