@@ -140,6 +140,25 @@ def test_each_reward_function_against_hand_computed_values(reward_envs):
     assert len({round(v, 3) for v in values.values()}) == 4, values
 
 
+def test_shaping_adds_the_steps_progress_towards_the_target(reward_envs):
+    """env.shaping=k: the reward is the sparse one plus k x (distance before - distance after), the
+    distances worked out from MuJoCo's own gripper site (not the env's)."""
+    _, _, start, moved, action = reward_envs["const"]
+    env = PandaReach(ReachConfig(reward="const", boost=7.0, step_penalty=0.25, distance_threshold=1e-4, shaping=20.0))
+    g_start, g_moved = start.info["gripper_pos"], moved.info["gripper_pos"]
+    ahead = start.replace(info={**start.info, "target": g_start + 5.0 * (g_moved - g_start)})  # along the motion
+    shaped = jax.jit(env.step)(ahead, action)
+    model = load_model(0.01)
+    data = mujoco.MjData(model)
+    target = np.asarray(ahead.info["target"], np.float64)
+    g0, _ = _site_pose(model, data, np.asarray(start.pipeline_state.qpos, np.float64))
+    g1, _ = _site_pose(model, data, np.asarray(moved.pipeline_state.qpos, np.float64))
+    progress = np.linalg.norm(target - g0) - np.linalg.norm(target - g1)
+    assert progress > 0.005, "the action moved the gripper towards the target enough to test"
+    assert float(shaped.reward) == pytest.approx(-0.25 + 20.0 * progress, abs=2e-4)
+    assert float(moved.reward) == pytest.approx(-0.25)  # shaping 0 (the thesis) leaves it out
+
+
 def test_path_metrics_accumulate_like_numpy():
     env = PandaReach(ReachConfig(max_speed=0.5, distance_threshold=1e-6, reward="const"))
     step = jax.jit(env.step)
