@@ -52,7 +52,7 @@ class NavigateArgs:
     goal: str | None = None  # r,c; default: the map's G mark, else a random free cell per run
     obstacles: int = 2  # hidden one-cell obstacles per run, on its first planned path
     radius: float = omni.BASE_RADIUS  # m: the base's disc footprint; 0 checks the cell of each pose only
-    sensing: float = 1.25  # m: hidden obstacles this close are revealed before a primitive (a long one reaches 1 m)
+    sensing: float = 1.5  # m: hidden obstacles this close show before a primitive (1 m of it, the disc beyond)
     max_primitives: int = 40
     seed: int = 0
     out: Path = Path("outputs/navigate")  # navigation.json (and the plot and video) go here

@@ -18,6 +18,7 @@ import dataclasses
 import datetime
 import json
 import platform
+import shutil
 import sys
 import time
 from importlib import metadata
@@ -259,6 +260,10 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
         if all(_finished(c) for c in group):
             trained = [{"status": "finished"} for _ in group]
         else:
+            for c in group:  # a cell stopped before its first checkpoint has nothing to continue from
+                where = runs.RunDir(c.cfg.run_dir)
+                if where.path.is_dir() and not runs.checkpoint_steps(where.checkpoints):
+                    shutil.rmtree(where.path)
             trained = sweeps.train_group([c.cfg for c in group], deadline, console)
             record["groups"].append(
                 {

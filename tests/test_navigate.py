@@ -42,7 +42,7 @@ def result():
     hidden = np.stack(
         [navigate.place_obstacles(m, np.asarray(first.policy[i]), starts[i], goals[i], 2, rng, cfg) for i in range(3)]
     )
-    return m, lib.env, hidden, navigate.navigate(m, lib.act, lib.env, starts, goals, hidden, cfg, 1.25, 40)
+    return m, lib.env, hidden, navigate.navigate(m, lib.act, lib.env, starts, goals, hidden, cfg, 1.5, 40)
 
 
 def test_runs_reach_their_goals_around_obstacles_they_meet(result):

@@ -82,11 +82,13 @@ def test_a_table_in_one_program_stops_continues_and_ends_as_its_cells_alone(tiny
     path = tmp_path / "tiny.yaml"
     path.write_text(TABLE.format(train=train))
     args = dict(table=str(path), scale="smoke", runs=tmp_path / "runs", out=tmp_path / "out")
+    cells = tmp_path / "runs" / "tiny" / "smoke" / "panda" / "sac"
+    ours, other = cells / "ours" / "seed0", cells / "other" / "seed0"
+    ours.mkdir(parents=True)  # as a call killed before the cell's first checkpoint leaves it
+    (ours / "metrics.csv").write_text("env_steps\n16\n")
     first = reproduce.reproduce(reproduce.ReproduceArgs(**args, time_limit=1e-3))
     assert "2 cells in 1 program(s)" in capsys.readouterr().err
     assert [c["status"] for c in first["cells"]] == ["stopped", "stopped"] and first["rows"] == []
-    cells = tmp_path / "runs" / "tiny" / "smoke" / "panda" / "sac"
-    ours, other = cells / "ours" / "seed0", cells / "other" / "seed0"
     assert sorted(p.name for p in (other / "checkpoints").iterdir()) == ["48"]  # saved at the stop
     record = reproduce.reproduce(reproduce.ReproduceArgs(**args))
     assert [c["status"] for c in record["cells"]] == ["evaluated", "evaluated"]
