@@ -133,8 +133,22 @@ def place_obstacles(m: maps.Map, policy, start, goal, count, rng, cfg, radius=om
     return hidden
 
 
+def draw_runs(m: maps.Map, args: NavigateArgs, cfg: grid_vi.GridConfig):
+    """(starts [n, 2], goals [n, 2], hidden [n, H, W]) of `args.n` runs, from `args.seed` alone: the
+    same runs for every controller."""
+    rng = np.random.default_rng(args.seed)
+    starts, goals = _endpoints(m, args, rng, args.n)
+    plan_map = maps.inflate(m, m.occupied, args.radius)
+    first = grid_vi.solve_batch(jnp.asarray(np.repeat(plan_map[None], args.n, 0)), jnp.asarray(goals, jnp.int32), cfg)
+    hidden = [
+        place_obstacles(m, np.asarray(first.policy[i]), starts[i], goals[i], args.obstacles, rng, cfg, args.radius)
+        for i in range(args.n)
+    ]
+    return starts, goals, np.stack(hidden)
+
+
 def _plan_map(m: maps.Map, known: np.ndarray, radius: float) -> np.ndarray:
-    return np.stack([maps.inflate(m, k, radius) for k in known])
+    return maps.inflate(m, known, radius)
 
 
 def _standing_cell(m: maps.Map, blocked: np.ndarray, xy) -> tuple[int, int]:
@@ -362,17 +376,8 @@ def _main(argv: list[str]) -> int:
     else:
         lib = primitives.load(args.variant)
         env, act, source = lib.env, lib.act, f"library variant {args.variant}"
-    rng = np.random.default_rng(args.seed)
     n = args.n
-    starts, goals = _endpoints(m, args, rng, n)
-    plan_map = maps.inflate(m, m.occupied, args.radius)
-    first = grid_vi.solve_batch(jnp.asarray(np.repeat(plan_map[None], n, 0)), jnp.asarray(goals, jnp.int32), cfg)
-    hidden = np.stack(
-        [
-            place_obstacles(m, np.asarray(first.policy[i]), starts[i], goals[i], args.obstacles, rng, cfg, args.radius)
-            for i in range(n)
-        ]
-    )
+    starts, goals, hidden = draw_runs(m, args, cfg)
     tick = time.perf_counter()
     result = navigate(m, act, env, starts, goals, hidden, cfg, args.sensing, args.max_primitives, args.radius)
     result.update(

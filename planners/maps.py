@@ -178,14 +178,22 @@ def disc_hits(m: Map, occupied: np.ndarray, xy, radius: float) -> np.ndarray:
 
 
 def inflate(m: Map, occupied: np.ndarray, radius: float) -> np.ndarray:
-    """The cells [H, W] a disc of `radius` m centred on the cell's centre cannot stand in: the occupied
-    cells and the cells near them. Planning on it keeps a
-    round robot's whole footprint clear at every cell it plans through (a 0.185 m base on 0.25 m cells:
-    an occupied cell blocks its eight neighbours)."""
-    h, w = occupied.shape
-    rows, cols = np.mgrid[0:h, 0:w]
-    centres = np.stack([m.origin[0] + (cols + 0.5) * m.cell, m.origin[1] + (h - 1 - rows + 0.5) * m.cell], -1)
-    return disc_hits(m, occupied, centres, radius)
+    """The cells [..., H, W] a disc of `radius` m centred on the cell's centre cannot stand in: the
+    occupied cells and the cells near them (batched over leading axes). Planning on it keeps a round
+    robot's whole footprint clear at every cell it plans through (a 0.185 m base on 0.25 m cells: an
+    occupied cell closes its eight neighbours). From a cell's centre the nearest point of the cell
+    (dr, dc) away lies at hypot(max(|dr| - 1/2, 0), max(|dc| - 1/2, 0)) cells, so inflation is the
+    union of the map shifted by every offset within the radius (`disc_hits` at the centres, exactly)."""
+    occupied = np.asarray(occupied, bool)
+    h, w = occupied.shape[-2:]
+    k = int(math.ceil(radius / m.cell)) + 1
+    padded = np.pad(occupied, [(0, 0)] * (occupied.ndim - 2) + [(k, k), (k, k)])
+    out = np.zeros_like(occupied)
+    for dr in range(-k, k + 1):
+        for dc in range(-k, k + 1):
+            if math.hypot(max(abs(dr) - 0.5, 0.0), max(abs(dc) - 0.5, 0.0)) * m.cell <= radius:
+                out |= padded[..., k + dr : k + dr + h, k + dc : k + dc + w]
+    return out
 
 
 def reachable(blocked: np.ndarray, start: tuple[int, int]) -> np.ndarray:

@@ -64,6 +64,17 @@ def test_inflation_closes_the_cells_a_disc_at_their_centre_would_touch():
     np.testing.assert_array_equal(maps.inflate(m, occupied, 0.4), plus)
 
 
+def test_inflation_is_the_disc_at_every_cell_centre_batched():
+    rng = np.random.default_rng(5)
+    maps_ = rng.random((3, 9, 11)) < 0.15
+    m = maps.Map(maps_[0], 0.25, (0.4, -0.2), {})
+    h, w = maps_.shape[1:]
+    centres = np.array([[maps.cell_center(m, (r, c)) for c in range(w)] for r in range(h)])
+    batched = maps.inflate(m, maps_, omni.BASE_RADIUS)
+    for k in range(3):
+        np.testing.assert_array_equal(batched[k], maps.disc_hits(m, maps_[k], centres, omni.BASE_RADIUS))
+
+
 def test_reachable_follows_free_cells_only():
     blocked = np.zeros((4, 5), bool)
     blocked[:, 2] = True

@@ -132,8 +132,48 @@ def test_reward_observation_and_success_follow_their_definitions(env, step):
         ({"ctrl_dt": 0.015}, "multiple of env.sim_dt"),
         ({"payload_mass": 10.0, "payload_x": 0.3}, "lifts a wheel"),
         ({"reward_c": 0.0}, "reward_c"),
+        ({"payload_max": 5.0, "payload_mass": 2.0}, "payload_mass must be 0"),
+        ({"payload_max": 60.0}, "lifts a wheel"),
+        ({"payload_max": 5.0, "payload_reach": 0.2}, "payload_reach"),
     ],
 )
 def test_bad_configs_are_refused(kwargs, match):
     with pytest.raises(ValueError, match=match):
         PrimitiveConfig(**kwargs)
+
+
+def test_a_payload_conditioned_env_moves_as_the_env_built_with_its_payload(env, step):
+    """The payload drawn per episode is set in the physics: a conditioned episode with 5 kg at (0.10,
+    0.05) m ends where the env compiled with that payload does, and one with none where the bare env
+    does; the payload is observed."""
+    commands = [jnp.array([-1.0, 0.0, 1.0])] * 2 + [jnp.array([1.0, -1.0, 0.0])] * 2 + [jnp.array([0.0, 1.0, -1.0])]
+    cond = OmniPrimitive(PrimitiveConfig(payload_max=5.0))
+    cond_step = jax.jit(cond.step)
+
+    def final(e, st, problem):
+        state = e.reset_to(problem, jax.random.PRNGKey(0))
+        for a in commands:
+            state = st(state, a)
+        return np.asarray(state.pipeline_state.qpos[:3]), state
+
+    built = OmniPrimitive(PrimitiveConfig(payload_mass=5.0, payload_x=0.1, payload_y=0.05))
+    problem = built.problem(jnp.int32(0), jax.random.PRNGKey(0))
+    expected, _ = final(built, jax.jit(built.step), problem)
+    got, state = final(cond, cond_step, {**problem, "payload": jnp.array([5.0, 0.1, 0.05])})
+    np.testing.assert_allclose(got, expected, atol=1e-5)
+    assert state.obs.shape == (21,)
+    np.testing.assert_allclose(np.asarray(state.obs[18:]), [1.0, 0.8, 0.4], atol=1e-6)
+    bare, _ = final(env, step, problem)
+    none, _ = final(cond, cond_step, {**problem, "payload": jnp.zeros(3)})
+    np.testing.assert_allclose(none, bare, atol=1e-5)
+    assert np.linalg.norm(expected[:2] - bare[:2]) > 0.005  # the payload matters
+
+
+def test_conditioned_payloads_are_drawn_over_the_range():
+    cond = OmniPrimitive(PrimitiveConfig(payload_max=5.0, payload_reach=0.12))
+    p = np.asarray(jax.vmap(cond.draw_payload)(jax.random.split(jax.random.PRNGKey(1), 2048)))
+    assert p[:, 0].min() >= 0 and p[:, 0].max() <= 5.0 and abs(p[:, 0].mean() - 2.5) < 0.15
+    r = np.hypot(p[:, 1], p[:, 2])
+    assert r.max() <= 0.12 + 1e-6 and abs(np.mean(r <= 0.12 / np.sqrt(2)) - 0.5) < 0.05  # uniform over the disc
+    problem = cond.problem(jnp.int32(3), jax.random.PRNGKey(2))
+    assert problem["payload"].shape == (3,)

@@ -15,6 +15,12 @@ Physics is MJX on `robots/omni.xml`: an action is the three wheel-speed commands
 `MAX_WHEEL_SPEED` (the paper's +-827 motor rpm); the motors, the tyres' grip and the rollers'
 resistance move the base (see the MJCF), so a payload (`payload_mass` kg at (`payload_x`,
 `payload_y`) m) changes what a command does.
+
+A payload-conditioned env (`payload_max` > 0, beyond the paper): every episode draws its payload's
+mass from U(0, `payload_max`) kg and its position uniformly over a disc of `payload_reach` m on the
+deck, sets them in the physics (the payload body's mass, position and inertia, and each wheel's
+traction limit from the static wheel loads they give) and observes them, so one policy can drive
+any payload in that range.
 """
 
 import copy
@@ -23,6 +29,7 @@ from typing import Any
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from brax.envs.base import State
 from mujoco import mjx
 
@@ -53,6 +60,8 @@ class PrimitiveConfig:
     payload_x: float = 0.10  # m, payload position on the deck (forward)
     payload_y: float = 0.05  # m (left)
     traction_mu: float = 0.6  # tyre friction coefficient: grip = mu x the wheel's normal load
+    payload_max: float = 0.0  # kg: > 0 draws each episode's payload, U(0, payload_max), observed
+    payload_reach: float = 0.12  # m: ... at a position uniform over a disc of this radius on the deck
 
     def __post_init__(self):
         names = self.names()
@@ -89,6 +98,25 @@ class PrimitiveConfig:
             (self.payload_x, self.payload_y),
         )
 
+        _check(self.payload_max >= 0, "env.payload_max must be >= 0", self.payload_max)
+        if self.payload_max > 0:
+            _check(
+                self.payload_mass == 0,
+                "env.payload_mass must be 0 when env.payload_max draws the payload per episode",
+                self.payload_mass,
+            )
+            _check(0 <= self.payload_reach <= 0.125, "env.payload_reach must be in [0, 0.125] m", self.payload_reach)
+            rim = [(self.payload_reach * np.cos(a), self.payload_reach * np.sin(a)) for a in np.linspace(0, 6.3, 64)]
+            _check(
+                all((omni_model.wheel_loads(self.payload_max, xy) > 0).all() for xy in rim),
+                "env.payload_max at env.payload_reach lifts a wheel; a lighter payload or a smaller reach",
+                (self.payload_max, self.payload_reach),
+            )
+
+    @property
+    def conditioned(self) -> bool:
+        return self.payload_max > 0
+
     def names(self) -> list[str]:
         return list(PRIMITIVES) if self.primitives == "all" else [n for n in self.primitives.split(",") if n]
 
@@ -102,7 +130,8 @@ class OmniPrimitive(Task):
 
     Observation [18]: the goal's offset in the base's frame (2, m), the yaw error (rad), the base's
     velocity in its frame (vx, vy in m/s, yaw rate in rad/s), the motors' filtered commands over
-    their bound (3), the primitive one-hot over all eight (8), the fraction of the episode left.
+    their bound (3), the primitive one-hot over all eight (8), the fraction of the episode left;
+    conditioned [21]: and the payload (mass / payload_max, x / 0.125 m, y / 0.125 m).
     Action [3] in [-1, 1]: wheel speeds over `omni.MAX_WHEEL_SPEED`.
     `state.metrics`: success, dist_err (m), angle_err (rad), primitive (index into PRIMITIVES), and
     the return and steps of `Task`; on a step with `done` they are the finished episode's values.
@@ -123,10 +152,15 @@ class OmniPrimitive(Task):
         self.primitive_names = config.names()
         self._indices = jnp.asarray([PRIMITIVE_INDEX[n] for n in self.primitive_names], jnp.int32)
         self._goals = jnp.asarray([PRIMITIVES[n] for n in PRIMITIVES], jnp.float32)  # [8, 2]
+        self._payload_body = self.mj_model.body("payload").id
+        self._traction = np.array([self.mj_model.actuator(f"traction{i + 1}").id for i in range(3)])
+        wheels = omni.WHEEL_BASE * np.stack([np.cos(omni.WHEEL_ANGLES), np.sin(omni.WHEEL_ANGLES)], 1)
+        # static wheel loads N = A^-1 (m g, m g com_x, m g com_y), as omni_model.wheel_loads
+        self._loads = jnp.asarray(np.linalg.inv(np.vstack([np.ones(3), wheels[:, 0], wheels[:, 1]])), jnp.float32)
 
     @property
     def observation_size(self) -> int:
-        return 18
+        return 21 if self.config.conditioned else 18
 
     @property
     def action_size(self) -> int:
@@ -149,8 +183,20 @@ class OmniPrimitive(Task):
         """Primitive `primitive` (index into PRIMITIVES) from the origin, the start offset by U(-n, n) of
         `start_noise` in x, y and yaw (drawn from `key`); the goal is the nominal displacement."""
         dx, dy = self._goals[primitive, 0], self._goals[primitive, 1]
+        key, key_payload = jax.random.split(key)
         noise = jax.random.uniform(key, (3,), minval=-1.0, maxval=1.0) * self.config.start_noise
-        return {"primitive": jnp.asarray(primitive, jnp.int32), "start": noise, "goal": jnp.stack([dx, dy, 0.0])}
+        problem = {"primitive": jnp.asarray(primitive, jnp.int32), "start": noise, "goal": jnp.stack([dx, dy, 0.0])}
+        if self.config.conditioned:
+            problem["payload"] = self.draw_payload(key_payload)
+        return problem
+
+    def draw_payload(self, key: jax.Array) -> jax.Array:
+        """(mass kg, x m, y m) of a conditioned env's payload: U(0, payload_max), uniform over the disc."""
+        k_mass, k_radius, k_angle = jax.random.split(key, 3)
+        mass = jax.random.uniform(k_mass, (), maxval=self.config.payload_max)
+        radius = self.config.payload_reach * jnp.sqrt(jax.random.uniform(k_radius, ()))
+        angle = jax.random.uniform(k_angle, (), maxval=2 * jnp.pi)
+        return jnp.stack([mass, radius * jnp.cos(angle), radius * jnp.sin(angle)])
 
     def sample_problem(self, key: jax.Array) -> dict:
         key_primitive, key_start = jax.random.split(key)
@@ -175,6 +221,8 @@ class OmniPrimitive(Task):
             "primitive": jnp.asarray(problem["primitive"], jnp.int32),
             "episode_steps": zero,
         }
+        if self.config.conditioned:  # a problem without one (navigation's) carries none
+            info["payload"] = jnp.asarray(problem.get("payload", jnp.zeros(3)), jnp.float32)
         obs = self._observation(data, info)
         return State(data, obs, zero, zero, self._metrics(data, info, zero), info)
 
@@ -182,7 +230,7 @@ class OmniPrimitive(Task):
         cfg = self.config
         info = state.info
         command = jnp.clip(action, -1.0, 1.0) * omni.MAX_WHEEL_SPEED
-        data = self._physics(state.pipeline_state, command)
+        data = self._physics(state.pipeline_state, command, info.get("payload"))
         error = self._error(data.qpos, info["goal"])
         sq = jnp.sum(error**2)
         reward = jnp.exp(-sq / (2 * cfg.reward_c**2))
@@ -219,10 +267,31 @@ class OmniPrimitive(Task):
             model.geom_rgba[model.geom("payload").id, 3] = 0.0
         return model
 
-    def _physics(self, data: mjx.Data, command: jax.Array) -> mjx.Data:
+    def model_with(self, payload: jax.Array | None):
+        """The MJX model carrying `payload` (mass, x, y): the payload body's mass, position and inertia
+        (a 0.12 x 0.12 x 0.08 m box, as `omni_model.build`), and the traction limits mu x the static
+        wheel loads. None: the env's own model."""
+        if payload is None:
+            return self.sys
+        mass, xy = payload[0], payload[1:]
+        total = omni_model.BASE_MASS + mass
+        com = xy * mass / total
+        loads = self._loads @ (total * omni_model.GRAVITY * jnp.stack([1.0, com[0], com[1]]))
+        limit = self.config.traction_mu * loads
+        box = jnp.asarray([0.12**2 + 0.08**2, 0.12**2 + 0.08**2, 2 * 0.12**2]) / 12.0
+        b = self._payload_body
+        return self.sys.replace(
+            body_mass=self.sys.body_mass.at[b].set(jnp.maximum(mass, 1e-6)),
+            body_pos=self.sys.body_pos.at[b].set(jnp.stack([xy[0], xy[1], 0.1])),
+            body_inertia=self.sys.body_inertia.at[b].set(jnp.maximum(mass * box, 1e-9)),
+            actuator_forcerange=self.sys.actuator_forcerange.at[self._traction].set(jnp.stack([-limit, limit], 1)),
+        )
+
+    def _physics(self, data: mjx.Data, command: jax.Array, payload: jax.Array | None = None) -> mjx.Data:
         ctrl = jnp.concatenate([command, jnp.zeros(self.mj_model.nu - 3)])
         data = data.replace(ctrl=ctrl)
-        data, _ = jax.lax.scan(lambda d, _: (mjx.step(self.sys, d), None), data, None, length=self._substeps)
+        sys = self.model_with(payload)
+        data, _ = jax.lax.scan(lambda d, _: (mjx.step(sys, d), None), data, None, length=self._substeps)
         return data
 
     @staticmethod
@@ -246,7 +315,11 @@ class OmniPrimitive(Task):
         commands = data.act / omni.MAX_WHEEL_SPEED
         one_hot = jax.nn.one_hot(info["primitive"], len(PRIMITIVES))
         left = 1.0 - info["episode_steps"] / self.config.max_steps
-        return jnp.concatenate([goal_body, yaw_error[None], v_body, commands, one_hot, left[None]]).astype(jnp.float32)
+        parts = [goal_body, yaw_error[None], v_body, commands, one_hot, left[None]]
+        if self.config.conditioned:  # the payload, scaled to about [-1, 1]
+            p = info["payload"]
+            parts.append(jnp.stack([p[0] / self.config.payload_max, p[1] / 0.125, p[2] / 0.125]))
+        return jnp.concatenate(parts).astype(jnp.float32)
 
     def _metrics(self, data: mjx.Data, info: dict, success: jax.Array) -> dict:
         e = self._error(data.qpos, info["goal"])
