@@ -45,6 +45,14 @@ def _paper(paper: str | None, cell: "Cell") -> dict:
         env = cell.cfg.env
         figures = papers.THESIS_SMOOTHNESS.get(env.max_speed, {}).get((cell.algo, env.reward))
         return dict(zip(("rho_joint", "rho_cartesian", "rho_find"), figures, strict=True)) if figures else {}
+    if paper == "primitives":  # the navigation paper's Table 1: means over its eight primitives
+        rows = papers.NAVIGATION_TABLE1.values()
+        return {
+            "dist_err_cm": float(np.mean([r[0] for r in rows])),
+            "angle_err_deg": float(np.mean([r[1] for r in rows])),
+            "worst_dist_err_cm": max(r[0] for r in rows),
+            "success_rate": sum(r[2] for r in rows) / sum(r[3] for r in rows),
+        }
     return {}
 
 
@@ -57,8 +65,16 @@ SUMMARY = (
     "configs_found",
     "mean_jd_success",
     "mean_cd_success",
+    "success_rate",  # the primitives' protocol: means over the primitives, and the worst of them
+    "dist_err_cm",
+    "angle_err_deg",
+    "worst_dist_err_cm",
+    "worst_angle_err_deg",
+    "worst_success_rate",
+    "payload_grid_worst_success_rate",  # a payload-conditioned policy's worst primitive over the payload grid
 )
-SHOWN = ("rho_find", "rho_collide", "rho_joint", "rho_cartesian")  # the markdown's columns, where measured
+# the markdown's columns, where measured
+SHOWN = ("rho_find", "rho_collide", "rho_joint", "rho_cartesian", "success_rate", "dist_err_cm", "angle_err_deg")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -1,5 +1,7 @@
 """The omni base: drive kinematics, the MJX model against them, payload effects, the primitive task."""
 
+from types import SimpleNamespace
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -177,3 +179,25 @@ def test_conditioned_payloads_are_drawn_over_the_range():
     assert r.max() <= 0.12 + 1e-6 and abs(np.mean(r <= 0.12 / np.sqrt(2)) - 0.5) < 0.05  # uniform over the disc
     problem = cond.problem(jnp.int32(3), jax.random.PRNGKey(2))
     assert problem["payload"].shape == (3,)
+
+
+def test_a_conditioned_policy_is_measured_over_the_payload_grid():
+    """At 0 kg the conditioned env's table is the bare env's (same runs, same physics); the grid holds
+    the nine payloads, and the heaviest changes what the same controller does."""
+    from envs.omni import evaluation
+    from mjxrl import primitives
+
+    act = primitives.kinematic().act  # reads the first three observations only
+    settings = SimpleNamespace(runs=2, seed=0)
+    env = OmniPrimitive(PrimitiveConfig(primitives="forward_1m,left_25cm", start_noise=0.02))
+    cond = OmniPrimitive(PrimitiveConfig(primitives="forward_1m,left_25cm", start_noise=0.02, payload_max=5.0))
+    bare = evaluation.table(env, act, 2, 0)
+    result = evaluation.evaluate(cond, act, settings)
+    grid = result["payload_grid"]
+    assert len(grid) == 9 and "2.5 kg at (0.1, 0.05) m" in grid
+    at_zero = grid["0 kg at (0, 0) m"]
+    assert at_zero["dist_err_cm"] == pytest.approx(np.mean([r["dist_err_cm"] for r in bare.values()]), abs=1e-3)
+    # the kinematic controller closes its loop within microns, but not the same ones with 5 kg aboard
+    assert abs(grid["5 kg at (0.1, 0.05) m"]["dist_err_cm"] - at_zero["dist_err_cm"]) > 1e-4
+    worst = min(g["worst_success_rate"] for g in grid.values())
+    assert result["payload_grid_worst_success_rate"] == worst

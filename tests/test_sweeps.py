@@ -124,7 +124,7 @@ def test_reproduce_refuses_bad_input_in_one_line(tmp_path, capsys):
     from mjxrl import reproduce
 
     assert reproduce.main(["table=nope"]) == 2
-    assert "unknown table 'nope'; tables: safety" in capsys.readouterr().err
+    assert "unknown table 'nope'; tables: primitives, safety, smoothness" in capsys.readouterr().err
     bad = tmp_path / "bad.yaml"
     bad.write_text(TABLE.format(train="algo.num_envz=4"))
     assert reproduce.main([f"table={bad}", "scale=smoke", f"runs={tmp_path}"]) == 2
@@ -132,3 +132,15 @@ def test_reproduce_refuses_bad_input_in_one_line(tmp_path, capsys):
     assert len(err) == 1 and "cell panda/sac/ours/seed0" in err[0] and "num_envz" in err[0], err
     assert reproduce.main(["table=safety", "scale=huge"]) == 2
     assert "scale must be one of gpu, cpu, smoke" in capsys.readouterr().err
+
+
+def test_the_shipped_tables_load_and_group_as_their_comments_say(tmp_path):
+    from mjxrl import reproduce
+
+    expected = {"safety": (72, 24), "smoothness": (144, 4), "primitives": (9, 3)}
+    for name, (n_cells, n_programs) in expected.items():
+        table = reproduce.load_table(name)
+        cs = reproduce.cells(table, name, "gpu", tmp_path)
+        assert (len(cs), len(sweeps.plan([c.cfg for c in cs]))) == (n_cells, n_programs), name
+    prim = reproduce.cells(reproduce.load_table("primitives"), "primitives", "gpu", tmp_path)
+    assert {c.row: c.cfg.env.payload_max for c in prim} == {"no_payload": 0.0, "payload": 0.0, "conditioned": 5.0}

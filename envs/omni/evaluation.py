@@ -10,6 +10,7 @@ from collections.abc import Callable
 from typing import Any
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from envs import episodes
@@ -23,9 +24,17 @@ def _problems(env, runs: int, seed: int) -> dict:
     return jax.vmap(env.problem)(index, keys), keys
 
 
-def table(env, act: Callable, runs: int, seed: int) -> dict:
-    """{primitive: figures} over `runs` episodes each of `act(obs [B, 18]) -> [B, 3]`."""
+# A payload-conditioned policy is also measured at these payloads (mass kg, x m, y m): none, half and
+# the most, at the centre, forward-left and back-right.
+PAYLOAD_GRID = tuple((m, x, y) for m in (0.0, 2.5, 5.0) for x, y in ((0.0, 0.0), (0.10, 0.05), (-0.08, -0.06)))
+
+
+def table(env, act: Callable, runs: int, seed: int, payload=None) -> dict:
+    """{primitive: figures} over `runs` episodes each of `act(obs [B, 18]) -> [B, 3]`; a conditioned
+    env's episodes carry `payload` (mass, x, y) where given, else each its drawn one."""
     problems, keys = _problems(env, runs, seed)
+    if payload is not None:
+        problems["payload"] = jnp.broadcast_to(jnp.asarray(payload, jnp.float32), (keys.shape[0], 3))
 
     def run(problems, keys, act):
         state = jax.vmap(env.reset_to)(problems, keys)
@@ -60,6 +69,31 @@ def evaluate(env, act: Callable, settings: Any, progress=None) -> dict:
         "success_angle": env.config.success_angle,
         "primitives": rows,
         "success_rate": float(np.mean([r["success_rate"] for r in rows.values()])),
+        "dist_err_cm": float(np.mean([r["dist_err_cm"] for r in rows.values()])),
+        "angle_err_deg": float(np.mean([r["angle_err_deg"] for r in rows.values()])),
+        "worst_dist_err_cm": float(max(r["dist_err_cm"] for r in rows.values())),
+        "worst_angle_err_deg": float(max(r["angle_err_deg"] for r in rows.values())),
+        "worst_success_rate": float(min(r["success_rate"] for r in rows.values())),
+        "payload_max": env.config.payload_max,
+        **(_payload_grid(env, act, settings) if env.config.conditioned else {}),
+    }
+
+
+def _payload_grid(env, act: Callable, settings: Any) -> dict:
+    grid = {}
+    for payload in PAYLOAD_GRID:
+        if payload[0] > env.config.payload_max:
+            continue
+        rows = table(env, act, settings.runs, settings.seed, payload)
+        grid[f"{payload[0]:g} kg at ({payload[1]:g}, {payload[2]:g}) m"] = {
+            "success_rate": float(np.mean([r["success_rate"] for r in rows.values()])),
+            "dist_err_cm": float(np.mean([r["dist_err_cm"] for r in rows.values()])),
+            "angle_err_deg": float(np.mean([r["angle_err_deg"] for r in rows.values()])),
+            "worst_success_rate": float(min(r["success_rate"] for r in rows.values())),
+        }
+    return {
+        "payload_grid": grid,
+        "payload_grid_worst_success_rate": min(g["worst_success_rate"] for g in grid.values()),
     }
 
 

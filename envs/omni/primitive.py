@@ -183,11 +183,10 @@ class OmniPrimitive(Task):
         """Primitive `primitive` (index into PRIMITIVES) from the origin, the start offset by U(-n, n) of
         `start_noise` in x, y and yaw (drawn from `key`); the goal is the nominal displacement."""
         dx, dy = self._goals[primitive, 0], self._goals[primitive, 1]
-        key, key_payload = jax.random.split(key)
         noise = jax.random.uniform(key, (3,), minval=-1.0, maxval=1.0) * self.config.start_noise
         problem = {"primitive": jnp.asarray(primitive, jnp.int32), "start": noise, "goal": jnp.stack([dx, dy, 0.0])}
         if self.config.conditioned:
-            problem["payload"] = self.draw_payload(key_payload)
+            problem["payload"] = self.draw_payload(jax.random.fold_in(key, 1))
         return problem
 
     def draw_payload(self, key: jax.Array) -> jax.Array:
