@@ -40,7 +40,7 @@ from envs.base import Camera, Marker
 from mjxrl import cli, policies, primitives, runtime
 from mjxrl import video as media
 from planners import grid_vi, maps
-from robots import omni
+from robots import omni, omni_model
 
 
 @dataclasses.dataclass(frozen=True)
@@ -53,6 +53,7 @@ class NavigateArgs:
     obstacles: int = 2  # hidden one-cell obstacles per run, on its first planned path
     radius: float = omni.BASE_RADIUS  # m: the base's disc footprint; 0 checks the cell of each pose only
     sensing: float = 1.5  # m: hidden obstacles this close show before a primitive (1 m of it, the disc beyond)
+    payload: str | None = None  # MASS or MASS,X,Y (kg, m): what the base carries; default: its policy's own
     max_primitives: int = 40
     seed: int = 0
     out: Path = Path("outputs/navigate")  # navigation.json (and the plot and video) go here
@@ -67,6 +68,40 @@ class NavigateArgs:
         for key in ("start", "goal"):
             if getattr(self, key) is not None:
                 cli.parse_cell(getattr(self, key), key)
+        if self.payload is not None:
+            parse_payload(self.payload)
+
+
+def parse_payload(text: str) -> tuple[float, float, float]:
+    """`MASS` or `MASS,X,Y` (kg, m on the deck) as (mass, x, y); one clear line when it makes no sense."""
+    try:
+        values = [float(p) for p in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) not in (1, 3):
+        raise ValueError(f"payload must be MASS or MASS,X,Y (kg, m), got {text!r}")
+    mass, x, y = values if len(values) == 3 else (values[0], 0.0, 0.0)
+    if mass < 0 or (mass > 0 and (omni_model.wheel_loads(mass, (x, y)) <= 0).any()):
+        raise ValueError(f"payload {text} is negative or lifts a wheel; keep it inside the wheels' triangle")
+    return mass, x, y
+
+
+def payload_warning(env, payload: tuple[float, float, float]) -> str | None:
+    """A line saying how `payload` lies outside what `env`'s policy was trained with, or None."""
+    cfg = env.config
+    mass, x, y = payload
+    if cfg.conditioned:
+        if mass > cfg.payload_max + 1e-9 or (mass > 0 and np.hypot(x, y) > cfg.payload_reach + 1e-9):
+            return (
+                f"warning: payload {mass:g} kg at ({x:g}, {y:g}) m is outside the policy's trained range "
+                f"(0-{cfg.payload_max:g} kg within {cfg.payload_reach:g} m of the centre)"
+            )
+        return None
+    own = (cfg.payload_mass, cfg.payload_x, cfg.payload_y) if cfg.payload_mass > 0 else (0.0, 0.0, 0.0)
+    if np.allclose(own, payload if mass > 0 else (0.0, 0.0, 0.0)):
+        return None
+    trained = f"{own[0]:g} kg at ({own[1]:g}, {own[2]:g}) m" if own[0] > 0 else "no payload"
+    return f"warning: the policy was trained with {trained}; the base carries {mass:g} kg at ({x:g}, {y:g}) m here"
 
 
 def _endpoints(m: maps.Map, args: NavigateArgs, rng: np.random.Generator, n: int):
@@ -167,11 +202,14 @@ def _standing_cell(m: maps.Map, blocked: np.ndarray, xy) -> tuple[int, int]:
     return min(near)[1] if near else (r, c)
 
 
-def make_executor(env, act):
-    """Jitted: (primitive [B], pose [B, 3], goal [B, 3]) -> (final pose [B, 3], poses per control step [B, T, 3])."""
+def make_executor(env, act, payload=None):
+    """Jitted: (primitive [B], pose [B, 3], goal [B, 3]) -> (final pose [B, 3], poses per control step [B, T, 3]);
+    with `payload` (mass, x, y) the base carries it in the physics (observed by a conditioned policy)."""
 
     def run(primitive, pose, goal):
         problems = {"primitive": primitive, "start": pose, "goal": goal}
+        if payload is not None:
+            problems["payload"] = jnp.broadcast_to(jnp.asarray(payload, jnp.float32), (primitive.shape[0], 3))
         keys = jax.random.split(jax.random.PRNGKey(0), primitive.shape[0])
         state = jax.vmap(env.reset_to)(problems, keys)
         trace = lambda s: s.pipeline_state.qpos[:, :3]  # noqa: E731
@@ -182,14 +220,14 @@ def make_executor(env, act):
 
 
 def navigate(
-    m: maps.Map, act, env, starts, goals, hidden, cfg, sensing, max_primitives, radius=omni.BASE_RADIUS
+    m: maps.Map, act, env, starts, goals, hidden, cfg, sensing, max_primitives, radius=omni.BASE_RADIUS, payload=None
 ) -> dict:
     """Run len(starts) navigations in lockstep; per run its record, and the batch's timings."""
     n = starts.shape[0]
     h, w = m.occupied.shape
     known = np.repeat(m.occupied[None], n, 0)
     truth = known | hidden
-    execute = make_executor(env, act)
+    execute = make_executor(env, act, payload)
     solve = jax.jit(lambda o, g, v: grid_vi.solve_batch(o, g, cfg, v))
     goals_j = jnp.asarray(goals, jnp.int32)
     values = jnp.zeros((n, h, w), jnp.float32)
@@ -376,16 +414,20 @@ def _main(argv: list[str]) -> int:
     else:
         lib = primitives.load(args.variant)
         env, act, source = lib.env, lib.act, f"library variant {args.variant}"
+    payload = parse_payload(args.payload) if args.payload is not None else None
+    if payload is not None and (warning := payload_warning(env, payload)):
+        print(warning, file=sys.stderr)
     n = args.n
     starts, goals, hidden = draw_runs(m, args, cfg)
     tick = time.perf_counter()
-    result = navigate(m, act, env, starts, goals, hidden, cfg, args.sensing, args.max_primitives, args.radius)
+    result = navigate(m, act, env, starts, goals, hidden, cfg, args.sensing, args.max_primitives, args.radius, payload)
     result.update(
         seconds=round(time.perf_counter() - tick, 2),
         map=str(args.map),
         policy=source,
         sensing_m=args.sensing,
         radius_m=args.radius,
+        payload=payload,
         obstacles_per_run=args.obstacles,
         grid=dataclasses.asdict(cfg),
     )

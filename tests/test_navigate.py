@@ -81,6 +81,8 @@ def test_plot_and_video(result, tmp_path):
         (["map=envs/omni/maps/lab.txt", "start=2,4", "variant=nonesuch"], "no primitive policies"),
         (["map=envs/omni/maps/lab.txt", "speed=3"], "unknown key 'speed'"),
         (["map=envs/omni/maps/lab.txt", "radius=-0.1"], "radius must be >= 0"),
+        (["map=envs/omni/maps/lab.txt", "payload=heavy"], "payload must be MASS or MASS,X,Y"),
+        (["map=envs/omni/maps/lab.txt", "payload=40,0.2,0"], "lifts a wheel"),
         (["map=envs/omni/maps/lab.txt", "variant=kinematic", "start=1,3"], "within the base's radius (0.185 m)"),
     ],
 )
@@ -89,3 +91,18 @@ def test_bad_input_is_one_line_with_status_2(args, message, capsys, monkeypatch)
     assert navigate.main(args) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_a_payload_outside_the_policys_training_is_named_in_a_warning():
+    from envs.omni.primitive import OmniPrimitive, PrimitiveConfig
+
+    cond = OmniPrimitive(PrimitiveConfig(payload_max=5.0))
+    assert navigate.payload_warning(cond, (2.5, 0.1, 0.05)) is None
+    assert "outside the policy's trained range (0-5 kg within 0.12 m" in navigate.payload_warning(cond, (6.0, 0, 0))
+    assert navigate.payload_warning(cond, (1.0, 0.15, 0.0)) is not None  # beyond the trained reach
+    fixed = OmniPrimitive(PrimitiveConfig(payload_mass=4.0, payload_x=0.1, payload_y=0.05))
+    assert navigate.payload_warning(fixed, (4.0, 0.1, 0.05)) is None
+    assert "trained with 4 kg at (0.1, 0.05) m" in navigate.payload_warning(fixed, (0.0, 0.0, 0.0))
+    bare = OmniPrimitive(PrimitiveConfig())
+    assert navigate.payload_warning(bare, (0.0, 0.3, 0.0)) is None  # no mass: where is moot
+    assert "trained with no payload; the base carries 2 kg" in navigate.payload_warning(bare, (2.0, 0.0, 0.0))

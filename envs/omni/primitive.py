@@ -220,7 +220,7 @@ class OmniPrimitive(Task):
             "primitive": jnp.asarray(problem["primitive"], jnp.int32),
             "episode_steps": zero,
         }
-        if self.config.conditioned:  # a problem without one (navigation's) carries none
+        if self.config.conditioned or "payload" in problem:  # the physics carries it; conditioned: observed
             info["payload"] = jnp.asarray(problem.get("payload", jnp.zeros(3)), jnp.float32)
         obs = self._observation(data, info)
         return State(data, obs, zero, zero, self._metrics(data, info, zero), info)
