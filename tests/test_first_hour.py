@@ -289,7 +289,7 @@ def test_every_command_has_help_listing_its_keys_with_defaults(capsys):
         (evaluate.main, ["run=DIR", "n_configs=500", "planner.nodes=1024"]),
         (export.main, ["format=onnx", "seed_index=0"]),
         (plan.main, ["planner=rrtc", "map=FILE", "grid.discount=0.95"]),
-        (navigate.main, ["variant=no_payload", "sensing=1.25", "grid.slip=0.0"]),
+        (navigate.main, ["variant=no_payload", "sensing=1.5", "radius=0.185", "payload=none", "grid.slip=0.0"]),
         (plot.main, ["runs=DIR[,DIR...]", "labels=none"]),
     ):
         assert main(["--help"]) == 0
