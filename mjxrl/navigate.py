@@ -232,7 +232,8 @@ def navigate(
     goals_j = jnp.asarray(goals, jnp.int32)
     values = jnp.zeros((n, h, w), jnp.float32)
     tick = time.perf_counter()
-    sol = jax.block_until_ready(solve(jnp.asarray(_plan_map(m, known, radius)), goals_j, values))
+    blocked = _plan_map(m, known, radius)  # what the planner plans on, renewed with what is revealed
+    sol = jax.block_until_ready(solve(jnp.asarray(blocked), goals_j, values))
     first_solve_s = time.perf_counter() - tick
     centers = lambda cells: np.array([maps.cell_center(m, tuple(c)) for c in cells])  # noqa: E731
     pose = np.concatenate([centers(starts), np.zeros((n, 1))], 1)
@@ -256,7 +257,8 @@ def navigate(
         if changed.any():
             replans += changed
             tick = time.perf_counter()
-            sol = jax.block_until_ready(solve(jnp.asarray(_plan_map(m, known, radius)), goals_j, sol.values))
+            blocked = _plan_map(m, known, radius)
+            sol = jax.block_until_ready(solve(jnp.asarray(blocked), goals_j, sol.values))
             replan_ms.append((time.perf_counter() - tick) * 1e3)
         policy = np.asarray(sol.policy)
         moves = policy[np.arange(n), cell[:, 0], cell[:, 1]]
@@ -286,7 +288,7 @@ def navigate(
                 record[i]["collision_at"] = len(record[i]["poses"]) - len(trail) + int(np.argmax(hit))
                 continue
             pose[i] = final[i]
-            cell[i] = _standing_cell(m, maps.inflate(m, known[i], radius), final[i, :2])
+            cell[i] = _standing_cell(m, blocked[i], final[i, :2])
             record[i]["cells"].append(cell[i].tolist())
             if tuple(cell[i]) == tuple(goals[i]):
                 status[i] = "success"

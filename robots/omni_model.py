@@ -17,13 +17,19 @@ BASE_MASS = 11.0  # kg (the MJCF's base)
 GRAVITY = 9.81
 
 
-def wheel_loads(payload_mass: float, payload_xy: tuple[float, float]) -> np.ndarray:
-    """Static normal loads (N) of wheels 1..3 under the base (centred) plus the payload."""
+_WHEELS = omni.WHEEL_BASE * np.stack([np.cos(omni.WHEEL_ANGLES), np.sin(omni.WHEEL_ANGLES)], 1)
+# loads N = LOADS @ (m g, m g com_x, m g com_y): the inverse of vertical force and moments about x, y
+LOADS = np.linalg.inv(np.vstack([np.ones(3), _WHEELS[:, 0], _WHEELS[:, 1]]))
+# the payload, a 0.12 x 0.12 x 0.08 m box: its inertia per kg
+PAYLOAD_BOX_INERTIA = np.array([0.12**2 + 0.08**2, 0.12**2 + 0.08**2, 2 * 0.12**2]) / 12.0
+
+
+def wheel_loads(payload_mass, payload_xy, xp=np):
+    """Static normal loads (N) of wheels 1..3 under the base (centred) plus the payload (`xp`: NumPy, or
+    jax.numpy for a traced payload)."""
     mass = BASE_MASS + payload_mass
-    com = np.asarray(payload_xy, float) * payload_mass / mass
-    wheels = omni.WHEEL_BASE * np.stack([np.cos(omni.WHEEL_ANGLES), np.sin(omni.WHEEL_ANGLES)], 1)
-    a = np.vstack([np.ones(3), wheels[:, 0], wheels[:, 1]])
-    return np.linalg.solve(a, mass * GRAVITY * np.array([1.0, com[0], com[1]]))
+    com = xp.asarray(payload_xy) * payload_mass / mass
+    return xp.asarray(LOADS) @ (mass * GRAVITY * xp.stack([xp.ones(()), com[0], com[1]]))
 
 
 def build(
@@ -45,8 +51,7 @@ def build(
     if payload_mass > 0:
         body.mass = payload_mass
         body.pos = [payload_xy[0], payload_xy[1], 0.1]
-        # a 0.12 x 0.12 x 0.08 m box of that mass
-        body.inertia = payload_mass / 12.0 * np.array([0.12**2 + 0.08**2, 0.12**2 + 0.08**2, 2 * 0.12**2])
+        body.inertia = payload_mass * PAYLOAD_BOX_INERTIA
     model = spec.compile()
     for i in range(3):
         act = model.actuator(f"traction{i + 1}").id

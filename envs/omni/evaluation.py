@@ -68,14 +68,22 @@ def evaluate(env, act: Callable, settings: Any, progress=None) -> dict:
         "success_distance": env.config.success_distance,
         "success_angle": env.config.success_angle,
         "primitives": rows,
-        "success_rate": float(np.mean([r["success_rate"] for r in rows.values()])),
-        "dist_err_cm": float(np.mean([r["dist_err_cm"] for r in rows.values()])),
-        "angle_err_deg": float(np.mean([r["angle_err_deg"] for r in rows.values()])),
-        "worst_dist_err_cm": float(max(r["dist_err_cm"] for r in rows.values())),
-        "worst_angle_err_deg": float(max(r["angle_err_deg"] for r in rows.values())),
-        "worst_success_rate": float(min(r["success_rate"] for r in rows.values())),
+        **_summary(rows),
         "payload_max": env.config.payload_max,
         **(_payload_grid(env, act, settings) if env.config.conditioned else {}),
+    }
+
+
+def _summary(rows: dict) -> dict:
+    """Means over the primitives of a table, and the worst primitive."""
+    r = rows.values()
+    return {
+        "success_rate": float(np.mean([x["success_rate"] for x in r])),
+        "dist_err_cm": float(np.mean([x["dist_err_cm"] for x in r])),
+        "angle_err_deg": float(np.mean([x["angle_err_deg"] for x in r])),
+        "worst_dist_err_cm": float(max(x["dist_err_cm"] for x in r)),
+        "worst_angle_err_deg": float(max(x["angle_err_deg"] for x in r)),
+        "worst_success_rate": float(min(x["success_rate"] for x in r)),
     }
 
 
@@ -84,13 +92,9 @@ def _payload_grid(env, act: Callable, settings: Any) -> dict:
     for payload in PAYLOAD_GRID:
         if payload[0] > env.config.payload_max:
             continue
-        rows = table(env, act, settings.runs, settings.seed, payload)
-        grid[f"{payload[0]:g} kg at ({payload[1]:g}, {payload[2]:g}) m"] = {
-            "success_rate": float(np.mean([r["success_rate"] for r in rows.values()])),
-            "dist_err_cm": float(np.mean([r["dist_err_cm"] for r in rows.values()])),
-            "angle_err_deg": float(np.mean([r["angle_err_deg"] for r in rows.values()])),
-            "worst_success_rate": float(min(r["success_rate"] for r in rows.values())),
-        }
+        summary = _summary(table(env, act, settings.runs, settings.seed, payload))
+        keep = ("success_rate", "dist_err_cm", "angle_err_deg", "worst_success_rate")
+        grid[f"{payload[0]:g} kg at ({payload[1]:g}, {payload[2]:g}) m"] = {k: summary[k] for k in keep}
     return {
         "payload_grid": grid,
         "payload_grid_worst_success_rate": min(g["worst_success_rate"] for g in grid.values()),

@@ -154,9 +154,6 @@ class OmniPrimitive(Task):
         self._goals = jnp.asarray([PRIMITIVES[n] for n in PRIMITIVES], jnp.float32)  # [8, 2]
         self._payload_body = self.mj_model.body("payload").id
         self._traction = np.array([self.mj_model.actuator(f"traction{i + 1}").id for i in range(3)])
-        wheels = omni.WHEEL_BASE * np.stack([np.cos(omni.WHEEL_ANGLES), np.sin(omni.WHEEL_ANGLES)], 1)
-        # static wheel loads N = A^-1 (m g, m g com_x, m g com_y), as omni_model.wheel_loads
-        self._loads = jnp.asarray(np.linalg.inv(np.vstack([np.ones(3), wheels[:, 0], wheels[:, 1]])), jnp.float32)
 
     @property
     def observation_size(self) -> int:
@@ -273,11 +270,8 @@ class OmniPrimitive(Task):
         if payload is None:
             return self.sys
         mass, xy = payload[0], payload[1:]
-        total = omni_model.BASE_MASS + mass
-        com = xy * mass / total
-        loads = self._loads @ (total * omni_model.GRAVITY * jnp.stack([1.0, com[0], com[1]]))
-        limit = self.config.traction_mu * loads
-        box = jnp.asarray([0.12**2 + 0.08**2, 0.12**2 + 0.08**2, 2 * 0.12**2]) / 12.0
+        limit = self.config.traction_mu * omni_model.wheel_loads(mass, xy, jnp)
+        box = jnp.asarray(omni_model.PAYLOAD_BOX_INERTIA, jnp.float32)
         b = self._payload_body
         return self.sys.replace(
             body_mass=self.sys.body_mass.at[b].set(jnp.maximum(mass, 1e-6)),
