@@ -4,7 +4,10 @@ An env is a brax `Env` (`reset(rng) -> State`, `step(state, action) -> State`, `
 `action_size`) built on `Task`, which owns the episode's bookkeeping for every env alike:
 
 - the time limit: an episode ends after `episode_length` steps (`info["truncation"]` = 1 then, so
-  agents bootstrap from the true next observation);
+  agents bootstrap from the true next observation), unless the task declares `horizon_terminal`:
+  a task that observes its time left and is judged at the horizon (the omni primitives) ends there
+  as a termination, for the state after the last step has no future to bootstrap from (its value,
+  never trained, would otherwise feed back into the targets);
 - the return and the step count, kept in `info["episode_return"]` and `info["episode_steps"]`
   (reset with the episode) and copied into `metrics["return"]`, `metrics["steps"]`;
 - the NaN guard: a step whose observation or reward is not finite ends the episode as truncated, pays
@@ -83,6 +86,8 @@ class Task(Env):
         env.config = Values(self.config, values)
         return env
 
+    horizon_terminal = False  # the time limit is part of the task (see the module's docstring)
+
     # -- what a task implements ------------------------------------------------------------------
     @property
     def episode_length(self) -> int:
@@ -141,8 +146,9 @@ class Task(Env):
         steps = state.info["episode_steps"] + 1
         broken = ~(jnp.all(jnp.isfinite(new.obs)) & jnp.isfinite(new.reward))
         reward = jnp.where(broken, 0.0, new.reward)
-        terminal = (new.done > 0) & ~broken
-        done = terminal | (steps >= self.episode_length) | broken
+        horizon = steps >= self.episode_length
+        terminal = ((new.done > 0) | (horizon & self.horizon_terminal)) & ~broken
+        done = terminal | horizon | broken
         episode_return = state.info["episode_return"] + reward
         fresh = (new.obs, {**state.info, **new.info}, {**state.metrics, **new.metrics})
         old = (

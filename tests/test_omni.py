@@ -120,7 +120,8 @@ def test_reward_observation_and_success_follow_their_definitions(env, step):
     # an episode ends after max_steps; success needs the final pose within the tolerances
     for _ in range(cfg.max_steps - 1):
         state = step(state, jnp.zeros(3))
-    assert float(state.done) == 1.0
+    # judged at the horizon, with the time left observed: the horizon is a termination (no bootstrap)
+    assert float(state.done) == 1.0 and float(state.info["truncation"]) == 0.0
     ok = float(state.metrics["dist_err"]) <= cfg.success_distance and float(state.metrics["angle_err"]) <= np.deg2rad(
         cfg.success_angle
     )

@@ -137,7 +137,10 @@ class OmniPrimitive(Task):
     the return and steps of `Task`; on a step with `done` they are the finished episode's values.
     A problem (`sample_problem`, `problem`) is {"primitive": index, "start": pose, "goal": pose},
     poses (x, y, yaw) in the world frame; navigation builds its own to chain primitives.
+    The episode is judged at its horizon and observes its time left, so the horizon is terminal.
     """
+
+    horizon_terminal = True
 
     episode_metrics = ("success", "dist_err", "angle_err")
 
