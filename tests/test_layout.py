@@ -65,6 +65,26 @@ def test_importing_envs_agents_and_planners_changes_nothing_global():
     assert lines[-1] == "highest"  # what the entry points set
 
 
+def test_importing_every_module_starts_no_jax_backend():
+    """An array made at import time starts XLA's backend, after which `runtime.configure()` can no
+    longer set its CPU flags (the commands then ran MJX 400 times slower on the CPU)."""
+    code = (
+        "import importlib, pkgutil\n"
+        "from jax._src import xla_bridge\n"
+        "names = []\n"
+        "for pkg in ('robots', 'envs', 'agents', 'planners', 'mjxrl'):\n"
+        "    names += [pkg] + [m.name for m in pkgutil.walk_packages(importlib.import_module(pkg).__path__, pkg + '.')]\n"
+        "started = []\n"
+        "for name in names:\n"
+        "    importlib.import_module(name)\n"
+        "    if xla_bridge.backends_are_initialized() and not started:\n"
+        "        started.append(name)\n"
+        "print(len(names), started)\n"
+    )
+    count, started = _run(code).split(" ", 1)
+    assert int(count) > 50 and started.strip() == "[]", started
+
+
 def test_the_numpy_runtime_imports_without_jax():
     code = "import sys\nsys.modules['jax'] = None\nimport mjxrl, mjxrl.numpy_policy\nprint('ok')\n"
     assert _run(code).strip() == "ok"
