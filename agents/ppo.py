@@ -32,6 +32,10 @@ class PPOConfig:
     update_epochs: int = 4
     num_minibatches: int = 4
     learning_rate: float = 3e-4
+    # > 0: the learning rate adapts to keep each minibatch's KL to the rollout's policy near this
+    # (divided by 1.5 above twice it, multiplied by 1.5 below half of it, within [1e-5, 1e-2]);
+    # as the policy's noise shrinks toward millimetre precision, fixed steps grow too large
+    desired_kl: float = 0.0
     discount: float = 0.99
     gae_lambda: float = 0.95
     clip_epsilon: float = 0.2
@@ -59,6 +63,8 @@ class PPOConfig:
                 raise ValueError(f"algo.{name} must be in [0, 1], got {getattr(self, name)!r}")
         if self.clip_epsilon <= 0 or self.learning_rate <= 0 or self.max_grad_norm <= 0:
             raise ValueError("algo.clip_epsilon, algo.learning_rate and algo.max_grad_norm must be > 0")
+        if self.desired_kl < 0:
+            raise ValueError(f"algo.desired_kl must be >= 0 (0: a fixed learning rate), got {self.desired_kl!r}")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -98,6 +104,22 @@ def clipped_surrogate_loss(
     clipped = jnp.clip(ratio, 1.0 - epsilon, 1.0 + epsilon)
     loss = -jnp.mean(jnp.minimum(ratio * advantage, clipped * advantage))
     return loss, jnp.mean(jnp.abs(ratio - 1.0) > epsilon)
+
+
+def kl_estimate(log_pi: jax.Array, log_pi_old: jax.Array) -> jax.Array:
+    """KL(pi_old || pi) from samples of pi_old: mean((rho - 1) - log rho), rho = pi / pi_old
+    (unbiased and never negative, unlike mean(-log rho))."""
+    log_ratio = log_pi - log_pi_old
+    return jnp.mean(jnp.expm1(log_ratio) - log_ratio)
+
+
+LR_BOUNDS = (1e-5, 1e-2)
+
+
+def adapt_learning_rate(lr: jax.Array, kl: jax.Array, desired_kl: float) -> jax.Array:
+    """The KL-adaptive rule: lr / 1.5 when kl > 2 desired, lr * 1.5 when kl < desired / 2."""
+    lr = jnp.where(kl > 2.0 * desired_kl, lr / 1.5, jnp.where(kl < desired_kl / 2.0, lr * 1.5, lr))
+    return jnp.clip(lr, *LR_BOUNDS)
 
 
 def value_loss(v: jax.Array, v_old: jax.Array, target: jax.Array, epsilon: float | None) -> jax.Array:
@@ -180,6 +202,7 @@ def _loss(params: Params, setup: _Setup, batch: Rollout, advantage, target):
         "entropy": entropy,
         "clip_fraction": clip_fraction,
         "approx_kl": jnp.mean(batch.log_pi - log_pi),
+        "kl": kl_estimate(log_pi, batch.log_pi),
     }
 
 
@@ -187,6 +210,11 @@ def _minibatch_step(setup: _Setup, carry, minibatch):
     params, opt_state = carry
     batch, advantage, target = minibatch
     grads, metrics = jax.grad(_loss, has_aux=True)(params, setup, batch, advantage, target)
+    if setup.cfg.desired_kl > 0:  # the KL of the parameters before this step sets its rate
+        adam = opt_state[1]
+        lr = adapt_learning_rate(adam.hyperparams["learning_rate"], metrics["kl"], setup.cfg.desired_kl)
+        opt_state = (opt_state[0], adam._replace(hyperparams={**adam.hyperparams, "learning_rate": lr}))
+        metrics = {**metrics, "learning_rate": lr}
     updates, opt_state = setup.optimizer.update(grads, opt_state, params)
     return (optax.apply_updates(params, updates), opt_state), metrics
 
@@ -258,12 +286,14 @@ def _policy(setup: _Setup, ts: TrainState, obs: jax.Array) -> jax.Array:
 def make(cfg: PPOConfig, env: Env, network: str = "default") -> Learner:
     """A PPO learner for `env`."""
     hidden, activation = networks.NETWORKS[network]
+    # the adaptive rate lives in the optimiser's state (checkpointed with it); a fixed one is a constant
+    adam = optax.inject_hyperparams(optax.adam) if cfg.desired_kl > 0 else optax.adam
     setup = _Setup(
         cfg=cfg,
         env=env,
         policy=networks.GaussianPolicy(hidden, env.action_size, activation, cfg.init_log_std),
         value=networks.MLP(hidden, 1, activation),
-        optimizer=optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.adam(cfg.learning_rate)),
+        optimizer=optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), adam(cfg.learning_rate)),
     )
     steps_per_iteration = cfg.num_envs * cfg.unroll_length
     total_iterations = cfg.total_steps // steps_per_iteration

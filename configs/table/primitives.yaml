@@ -15,7 +15,7 @@ rows:
   conditioned: [env.precision_c=0.03, env.start_noise=0.02, env.payload_max=5.0]   # beyond the paper: 0-5 kg anywhere
 scales:
   gpu:
-    train: [algo.num_envs=2048, algo.unroll_length=10, algo.num_minibatches=8, algo.update_epochs=4,
+    train: [algo.num_envs=2048, algo.unroll_length=10, algo.num_minibatches=8, algo.update_epochs=4, algo.desired_kl=0.01,
             algo.total_steps=16000000, algo.num_chunks=20, algo.discount=0.97, eval_episodes=1024]
     evaluate: {runs: 100}
   cpu:                            # one seed, no payload: about 40 minutes on two cores
