@@ -33,7 +33,8 @@ class PPOConfig:
     num_minibatches: int = 4
     learning_rate: float = 3e-4
     # > 0: the learning rate adapts to keep each minibatch's KL to the rollout's policy near this
-    # (divided by 1.5 above twice it, multiplied by 1.5 below half of it, within [1e-5, 1e-2]);
+    # (divided by 1.5 above twice it, multiplied by 1.5 below half of it, within [1e-5, 1e-2]; as
+    # rsl_rl's rule, the KL is that of the parameters before the step, 0 at an iteration's first);
     # as the policy's noise shrinks toward millimetre precision, fixed steps grow too large
     desired_kl: float = 0.0
     discount: float = 0.99

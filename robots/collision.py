@@ -52,7 +52,6 @@ class Obstacles(NamedTuple):
         return Obstacles(rows(boxes, 6), rows(spheres, 4), rows(capsules, 7), jnp.asarray(floor, jnp.float32))
 
 
-
 class RobotSpheres(NamedTuple):
     """The collision model of the Panda (NumPy constants): a sphere cover and the capsules."""
 

@@ -103,3 +103,42 @@ def test_compact_auto_reset_gives_every_finished_env_its_own_fresh_state():
         fresh = np.asarray(out.info["target"])[np.asarray(done)]
         assert len(np.unique(fresh.round(6), axis=0)) == len(fresh)  # no two share a fresh state
     assert rollout.reset_slots(batch) == 16 and rollout.reset_slots(32) == 32
+
+
+def test_kl_estimate_matches_the_gaussians_closed_form():
+    rng = np.random.default_rng(0)
+    mu_old, s_old, mu, s = 0.3, 0.5, 0.45, 0.4
+    x = rng.normal(mu_old, s_old, 400_000)  # samples of the rollout's policy
+
+    def log_n(x, m, sd):
+        return -0.5 * ((x - m) / sd) ** 2 - np.log(sd) - 0.5 * np.log(2 * np.pi)
+
+    exact = np.log(s / s_old) + (s_old**2 + (mu_old - mu) ** 2) / (2 * s**2) - 0.5  # KL(old || new)
+    kl = ppo.kl_estimate(jnp.asarray(log_n(x, mu, s)), jnp.asarray(log_n(x, mu_old, s_old)))
+    assert float(kl) == pytest.approx(exact, rel=0.02)
+    assert float(ppo.kl_estimate(jnp.zeros(3), jnp.zeros(3))) == 0.0
+
+
+def test_the_learning_rate_adapts_by_hand():
+    lr = jnp.float32(1e-3)
+    assert float(ppo.adapt_learning_rate(lr, jnp.float32(0.05), 0.01)) == pytest.approx(1e-3 / 1.5)  # above 2x
+    assert float(ppo.adapt_learning_rate(lr, jnp.float32(0.004), 0.01)) == pytest.approx(1.5e-3)  # below half
+    assert float(ppo.adapt_learning_rate(lr, jnp.float32(0.015), 0.01)) == pytest.approx(1e-3)  # within
+    assert float(ppo.adapt_learning_rate(jnp.float32(1e-5), jnp.float32(1.0), 0.01)) == pytest.approx(1e-5)  # floor
+    with pytest.raises(ValueError, match="desired_kl"):
+        ppo.PPOConfig(desired_kl=-0.1)
+
+
+def test_ppo_adapts_its_learning_rate_once_a_minibatch():
+    """With a desired KL far below any step's, every minibatch divides the rate by 1.5, except the
+    iteration's first, whose parameters are the rollout's (KL 0: multiplied by 1.5)."""
+    from envs.brax_env import BraxConfig, BraxEnv
+
+    env = BraxEnv(BraxConfig(env_name="inverted_pendulum", episode_length=50))
+    cfg = ppo.PPOConfig(total_steps=64, num_envs=8, unroll_length=8, num_minibatches=2, update_epochs=2, num_chunks=1)
+    learner = ppo.make(dataclasses.replace(cfg, desired_kl=1e-9), env)
+    state = jax.jit(learner.init)(jax.random.PRNGKey(0))
+    state, metrics = jax.jit(learner.train, static_argnums=1)(state, 1)
+    lr = float(state.opt_state[1].hyperparams["learning_rate"])
+    assert lr == pytest.approx(cfg.learning_rate * 1.5 / 1.5**3, rel=1e-5)
+    assert float(metrics["kl"]) > 0
