@@ -6,6 +6,7 @@ checkpoint_every: 5
 keep_checkpoints: 2
 seeds: 1
 resume: false
+devices: '1'
 env:
   name: panda
   max_speed: 0.2
@@ -20,6 +21,7 @@ env:
   sim_dt: 0.01
   scene: none
   collision_reward: -10.0
+  shaping: 0.0
   collision_ends: true
   self_collision: true
   clearance_obs: false
@@ -40,4 +42,4 @@ algo:
   reward_scale: 1.0
   normalize_observations: true
   num_chunks: 20
-run_dir: /tmp/r_default2
+run_dir: /tmp/sacdef
