@@ -3,8 +3,10 @@
 An iteration steps every environment once with the method's exploration policy, writes the batch of
 transitions into the on-device ring buffer, updates the observation statistics, then takes
 `grad_updates_per_step` gradient steps on uniformly sampled batches. A chunk is a `lax.scan` over
-iterations, jitted as a whole; before learning starts, `learning_starts` steps of uniform random
-actions fill the buffer. The methods supply only their networks and updates (`Method`).
+iterations, jitted as a whole. The first iterations, until `learning_starts` steps are taken, are the
+warm-up: uniform random actions fill the buffer and no gradient step is taken. They run in the same
+program as the rest (the environment's step, MJX's physics, is traced and compiled once, not again
+for a separate warm-up program). The methods supply only their networks and updates (`Method`).
 """
 
 import functools
@@ -62,19 +64,19 @@ class _Setup(NamedTuple):
     cfg: Any  # the method's config: total_steps, num_envs, learning_starts, grad_updates_per_step, ...
     env: Env
     method: Method
+    warmup_steps: int  # env steps of uniform random actions, no learning (learning_starts, whole iterations)
 
 
 def _observe(setup: _Setup, stats: normalizer.RunningStats, obs: jax.Array) -> jax.Array:
     return normalizer.observe(stats, obs, setup.cfg.normalize_observations)
 
 
-def _env_iteration(setup: _Setup, ts: TrainState, random: bool) -> tuple[TrainState, dict]:
+def _env_iteration(setup: _Setup, ts: TrainState, warm: jax.Array) -> tuple[TrainState, dict]:
     cfg = setup.cfg
-    key, key_act, key_reset = jax.random.split(ts.key, 3)
-    if random:
-        action = jax.random.uniform(key_act, (cfg.num_envs, setup.env.action_size), minval=-1.0, maxval=1.0)
-    else:
-        action = setup.method.explore(ts.learning, _observe(setup, ts.obs_stats, ts.env_state.obs), key_act)
+    key, key_act, key_random, key_reset = jax.random.split(ts.key, 4)
+    random = jax.random.uniform(key_random, (cfg.num_envs, setup.env.action_size), minval=-1.0, maxval=1.0)
+    explore = setup.method.explore(ts.learning, _observe(setup, ts.obs_stats, ts.env_state.obs), key_act)
+    action = jnp.where(warm, random, explore)
     env_state, transition = rollout.step(setup.env, ts.env_state, action, key_reset)
     obs_stats = normalizer.update(ts.obs_stats, transition.obs) if cfg.normalize_observations else ts.obs_stats
     ts = ts._replace(
@@ -97,19 +99,26 @@ def _gradient_step(setup: _Setup, ts: TrainState, learning: Any, key: jax.Array)
 
 
 def _train_iteration(setup: _Setup, ts: TrainState, _) -> tuple[TrainState, dict]:
-    ts, episodes = _env_iteration(setup, ts, random=False)
+    warm = ts.env_steps < setup.warmup_steps
+    ts, episodes = _env_iteration(setup, ts, warm)
     key, key_updates = jax.random.split(ts.key)
     keys = jax.random.split(key_updates, setup.cfg.grad_updates_per_step)
-    learning, losses = jax.lax.scan(functools.partial(_gradient_step, setup, ts), ts.learning, keys)
-    ts = ts._replace(learning=learning, key=key, updates=ts.updates + setup.cfg.grad_updates_per_step)
-    return ts, {**episodes, **jax.tree.map(jnp.mean, losses)}
+
+    def learn(learning):
+        learning, losses = jax.lax.scan(functools.partial(_gradient_step, setup, ts), learning, keys)
+        return learning, jax.tree.map(jnp.mean, losses)
+
+    def wait(learning):  # the warm-up: no gradient step (its losses read as 0)
+        shapes = jax.eval_shape(learn, learning)[1]
+        return learning, jax.tree.map(lambda x: jnp.zeros(x.shape, x.dtype), shapes)
+
+    learning, losses = jax.lax.cond(warm, wait, learn, ts.learning)
+    updates = ts.updates + jnp.where(warm, 0, setup.cfg.grad_updates_per_step)
+    ts = ts._replace(learning=learning, key=key, updates=updates)
+    return ts, {**episodes, **losses}
 
 
-def _warmup_iteration(setup: _Setup, ts: TrainState, _) -> tuple[TrainState, None]:
-    return _env_iteration(setup, ts, random=True)[0], None
-
-
-def _init(setup: _Setup, warmup_iterations: int, key: jax.Array) -> TrainState:
+def _init(setup: _Setup, key: jax.Array) -> TrainState:
     cfg, env = setup.cfg, setup.env
     key, key_env, key_learning = jax.random.split(key, 3)
     obs0, act0 = jnp.zeros(env.observation_size), jnp.zeros(env.action_size)
@@ -123,7 +132,6 @@ def _init(setup: _Setup, warmup_iterations: int, key: jax.Array) -> TrainState:
         env_steps=jnp.zeros((), jnp.int32),
         updates=jnp.zeros((), jnp.int32),
     )
-    ts, _ = jax.lax.scan(functools.partial(_warmup_iteration, setup), ts, None, length=warmup_iterations)
     return ts
 
 
@@ -149,14 +157,15 @@ def make(cfg: Any, env: Env, method: Method) -> Learner:
             f"after the warm-up (algo.learning_starts={cfg.learning_starts}); need algo.total_steps >= {needed} "
             "(algo.learning_starts + algo.num_envs, rounded up to a multiple of algo.num_envs)"
         )
-    chunks = min(cfg.num_chunks, train_iterations)
-    setup = _Setup(cfg, env, method)
+    iterations = warmup_iterations + train_iterations
+    chunks = min(cfg.num_chunks, iterations)
+    setup = _Setup(cfg, env, method, warmup_iterations * cfg.num_envs)
     return Learner(
-        init=functools.partial(_init, setup, warmup_iterations),
+        init=functools.partial(_init, setup),
         train=functools.partial(_train_chunk, setup),
         policy=functools.partial(_policy, setup),
-        warmup_steps=warmup_iterations * cfg.num_envs,
+        warmup_steps=0,  # the warm-up runs inside the training chunks
         steps_per_iteration=cfg.num_envs,
-        iterations=train_iterations // chunks * chunks,  # whole chunks: one program
+        iterations=iterations // chunks * chunks,  # whole chunks: one program
         num_chunks=chunks,
     )

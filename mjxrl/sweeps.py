@@ -6,7 +6,7 @@ Panda reach task max_speed, reward, boost, step_penalty, collision_reward, colli
 distance_threshold, target_range); every other difference (another env or scene, algorithm, network,
 budget, number of envs) starts another group. A group is one `jax.vmap` over its cells: each cell's
 PRNG key and its values of the fields that differ within the group are the mapped inputs, so a group
-compiles once (its reset and warm-up, one training chunk, one final evaluation) however many cells it
+compiles once (its reset, one training chunk with the warm-up inside, one final evaluation) however many cells it
 holds. Every cell writes the run directory `python -m mjxrl.train` writes (`mjxrl.runs`), so every
 other command reads it as if it had run alone, and ends as that run alone ends (tests/test_sweeps.py).
 
@@ -179,7 +179,7 @@ def _start(group: Group, checkpointers: list[Checkpointer], console: Console):
             if len(steps) == 1:
                 console.print(f"resumed {len(cfgs)} cell(s) from their checkpoints at {steps.pop():,} env steps")
                 return jax.tree.map(lambda *xs: jnp.stack(xs), *[s for s, _ in parts]), True
-    console.print(f"initialising {len(cfgs)} cell(s) (compiling the reset and the warm-up) ...", highlight=False)
+    console.print(f"initialising {len(cfgs)} cell(s) (compiling the reset) ...", highlight=False)
     return jax.block_until_ready(group.init()), False
 
 
