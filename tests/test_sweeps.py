@@ -89,7 +89,9 @@ def test_a_table_in_one_program_stops_continues_and_ends_as_its_cells_alone(tiny
     first = reproduce.reproduce(reproduce.ReproduceArgs(**args, time_limit=1e-3))
     assert "2 cells in 1 program(s)" in capsys.readouterr().err
     assert [c["status"] for c in first["cells"]] == ["stopped", "stopped"] and first["rows"] == []
-    assert sorted(p.name for p in (other / "checkpoints").iterdir()) == ["48"]  # saved at the stop
+    assert sorted(p.name for p in (other / "checkpoints").iterdir()) == [
+        "32"
+    ]  # saved at the stop (the first chunk: the warm-up)
     record = reproduce.reproduce(reproduce.ReproduceArgs(**args))
     assert [c["status"] for c in record["cells"]] == ["evaluated", "evaluated"]
     saved = json.loads((tmp_path / "out" / "tiny_smoke.json").read_text())
@@ -98,7 +100,7 @@ def test_a_table_in_one_program_stops_continues_and_ends_as_its_cells_alone(tiny
     for r, cell in zip(saved["rows"], (ours, other), strict=True):
         assert r["seeds"] == 1 and r["rho_find"] == json.loads((cell / "evaluation.json").read_text())["rho_find"]
     rows = [int(r["env_steps"]) for r in csv.DictReader((other / "metrics.csv").open())]
-    assert rows == [48, 64], "the resumed cell continued from its checkpoint, no chunk repeated"
+    assert rows == [32, 64], "the resumed cell continued from its checkpoint, no chunk repeated"
     # the cell with the defaults is the run alone (resumed in between, in a program of two cells)
     a = json.loads((tiny_panda_run / "train_eval.json").read_text())
     b = json.loads((ours / "train_eval.json").read_text())
