@@ -9,8 +9,8 @@ import jax
 class Learner(NamedTuple):
     """Pure functions of an agent's explicit training state.
 
-    init:   key -> state, with the environments reset (and, for off-policy agents, the replay
-            buffer filled with the warm-up steps).
+    init:   key -> state, with the environments reset (no env step: an off-policy agent's warm-up
+            runs inside its first training iterations).
     train:  (state, iterations) -> (state, metrics): `iterations` training iterations as one
             `lax.scan` (`iterations` is static), jit-able as a whole. An iteration is a pure
             function of the state, so a run cut into chunks of any sizes ends in the same state.
@@ -20,18 +20,17 @@ class Learner(NamedTuple):
     init: Callable[[jax.Array], Any]
     train: Callable[[Any, int], tuple[Any, dict[str, jax.Array]]]
     policy: Callable[[Any, jax.Array], jax.Array]
-    warmup_steps: int  # environment steps taken by `init`
     steps_per_iteration: int  # environment steps of one training iteration
     iterations: int  # training iterations of the whole run
     num_chunks: int  # the run is shown, logged and checkpointed in this many chunks
 
     @property
     def total_steps(self) -> int:
-        return self.warmup_steps + self.iterations * self.steps_per_iteration
+        return self.iterations * self.steps_per_iteration
 
     @property
     def chunk_iterations(self) -> int:
         return -(-self.iterations // self.num_chunks)
 
     def iterations_done(self, env_steps: int) -> int:
-        return (int(env_steps) - self.warmup_steps) // self.steps_per_iteration
+        return int(env_steps) // self.steps_per_iteration

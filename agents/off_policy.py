@@ -164,7 +164,6 @@ def make(cfg: Any, env: Env, method: Method) -> Learner:
         init=functools.partial(_init, setup),
         train=functools.partial(_train_chunk, setup),
         policy=functools.partial(_policy, setup),
-        warmup_steps=0,  # the warm-up runs inside the training chunks
         steps_per_iteration=cfg.num_envs,
         iterations=iterations // chunks * chunks,  # whole chunks: one program
         num_chunks=chunks,

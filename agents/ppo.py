@@ -212,9 +212,10 @@ def _minibatch_step(setup: _Setup, carry, minibatch):
     batch, advantage, target = minibatch
     grads, metrics = jax.grad(_loss, has_aux=True)(params, setup, batch, advantage, target)
     if setup.cfg.desired_kl > 0:  # the KL of the parameters before this step sets its rate
-        adam = opt_state[1]
-        lr = adapt_learning_rate(adam.hyperparams["learning_rate"], metrics["kl"], setup.cfg.desired_kl)
-        opt_state = (opt_state[0], adam._replace(hyperparams={**adam.hyperparams, "learning_rate": lr}))
+        lr = adapt_learning_rate(
+            optax.tree_utils.tree_get(opt_state, "learning_rate"), metrics["kl"], setup.cfg.desired_kl
+        )
+        opt_state = optax.tree_utils.tree_set(opt_state, learning_rate=lr)
         metrics = {**metrics, "learning_rate": lr}
     updates, opt_state = setup.optimizer.update(grads, opt_state, params)
     return (optax.apply_updates(params, updates), opt_state), metrics
@@ -308,7 +309,6 @@ def make(cfg: PPOConfig, env: Env, network: str = "default") -> Learner:
         init=functools.partial(_init, setup),
         train=functools.partial(_train_chunk, setup),
         policy=functools.partial(_policy, setup),
-        warmup_steps=0,
         steps_per_iteration=steps_per_iteration,
         iterations=total_iterations // chunks * chunks,  # whole chunks: one program
         num_chunks=chunks,

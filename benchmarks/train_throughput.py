@@ -78,10 +78,10 @@ def run_ours(name: str, learner, env) -> dict:
     final = _final_eval(env, lambda obs, _: learner.policy(state, obs))
     return {
         "trainer": f"mjxrl {name}",
-        "env_steps": trained + learner.warmup_steps,
+        "env_steps": trained,
         "env_steps_per_s": trained / train_s,
         "compile_s": compile_s,
-        "init_s": init_s,  # includes the off-policy warm-up steps (and their compilation)
+        "init_s": init_s,  # the reset (the off-policy warm-up runs in the first chunk)
         "total_s": time.perf_counter() - start,
         "time_to": {str(t): _first_time(curve, t) for t in THRESHOLDS},
         "final_eval_success": final,
