@@ -16,7 +16,7 @@ rows:
 scales:
   gpu:
     train: [algo.num_envs=2048, algo.unroll_length=10, algo.num_minibatches=8, algo.update_epochs=4, algo.desired_kl=0.01,
-            algo.total_steps=16000000, algo.num_chunks=20, algo.discount=0.97, eval_episodes=1024]
+            algo.total_steps=32000000, algo.num_chunks=40, algo.discount=0.97, eval_episodes=1024]
     evaluate: {runs: 100}
   cpu:                            # one seed, no payload: about 40 minutes on two cores
     train: [algo.num_envs=128, algo.unroll_length=10, algo.num_minibatches=4, algo.update_epochs=8,
