@@ -82,17 +82,30 @@ def split_policy_output(out: jax.Array) -> tuple[jax.Array, jax.Array]:
 
 class GaussianPolicy(nn.Module):
     """A Gaussian policy head for PPO: the MLP gives the mean, `log_std` is a free parameter per
-    action dimension (state independent). Returns `(mean [..., A], log_std [A])`."""
+    action dimension (state independent). Returns `(mean [..., A], log_std [A])`.
+
+    `state_dependent_std`: log_std is `init_log_std` plus a second MLP of the observation whose last
+    layer starts at zero (so every state starts at `init_log_std`), `[..., A]`. A goal-conditioned
+    policy then keeps its noise where it still explores while it shrinks where it is precise; one
+    shared vector shrinks for every goal at once."""
 
     hidden: Sequence[int]
     action_size: int
     activation: str = "tanh"
     init_log_std: float = -0.5
+    state_dependent_std: bool = False
 
     @nn.compact
     def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
         mean = MLP(self.hidden, self.action_size, self.activation)(obs)
-        log_std = self.param("log_std", nn.initializers.constant(self.init_log_std), (self.action_size,))
+        if self.state_dependent_std:
+            act, x = ACTIVATIONS[self.activation], obs
+            for i, width in enumerate(self.hidden):
+                x = act(nn.Dense(width, name=f"std_hidden_{i}")(x))
+            zero = nn.initializers.zeros
+            log_std = self.init_log_std + nn.Dense(self.action_size, kernel_init=zero, name="std_out")(x)
+        else:
+            log_std = self.param("log_std", nn.initializers.constant(self.init_log_std), (self.action_size,))
         return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
 
 

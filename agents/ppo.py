@@ -48,6 +48,9 @@ class PPOConfig:
     normalize_observations: bool = True
     reward_scale: float = 1.0
     init_log_std: float = -0.5
+    # the policy's noise from the observation (a second MLP) instead of one vector for every state;
+    # see networks.GaussianPolicy
+    state_dependent_std: bool = False
     num_chunks: int = 20
 
     def __post_init__(self):
@@ -293,7 +296,7 @@ def make(cfg: PPOConfig, env: Env, network: str = "default") -> Learner:
     setup = _Setup(
         cfg=cfg,
         env=env,
-        policy=networks.GaussianPolicy(hidden, env.action_size, activation, cfg.init_log_std),
+        policy=networks.GaussianPolicy(hidden, env.action_size, activation, cfg.init_log_std, cfg.state_dependent_std),
         value=networks.MLP(hidden, 1, activation),
         optimizer=optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), adam(cfg.learning_rate)),
     )

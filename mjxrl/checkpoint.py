@@ -42,7 +42,8 @@ class Checkpointer:
         for step in reversed(self.steps()):
             if at_most is not None and step > at_most:
                 continue
-            args = ocp.args.Composite(state=ocp.args.StandardRestore(_pack(template)), meta=ocp.args.JsonRestore())
+            target = _pack(jax.tree.map(_here, template))
+            args = ocp.args.Composite(state=ocp.args.StandardRestore(target), meta=ocp.args.JsonRestore())
             try:
                 restored = self._manager.restore(step, args=args)
             except Exception as e:  # a partial or corrupt checkpoint: fall back to the previous one
@@ -73,6 +74,15 @@ def _unpack(template: Any, packed: dict) -> Any:
         packed[f"{i:05d}"] if _size(leaf) > 0 else jnp.zeros(leaf.shape, leaf.dtype) for i, leaf in enumerate(leaves)
     ]
     return jax.tree.unflatten(treedef, out)
+
+
+def _here(leaf: Any) -> Any:
+    """A shape-only leaf placed on this process' first device. Without a placement orbax restores each
+    array onto the devices it was saved from, so a checkpoint written on a GPU would not read on a CPU."""
+    if isinstance(leaf, jax.ShapeDtypeStruct) and leaf.sharding is None:
+        here = jax.sharding.SingleDeviceSharding(jax.devices()[0])
+        return jax.ShapeDtypeStruct(leaf.shape, leaf.dtype, sharding=here)
+    return leaf
 
 
 def _size(leaf: Any) -> int:

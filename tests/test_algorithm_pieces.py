@@ -142,3 +142,37 @@ def test_ppo_adapts_its_learning_rate_once_a_minibatch():
     lr = float(state.opt_state[1].hyperparams["learning_rate"])
     assert lr == pytest.approx(cfg.learning_rate * 1.5 / 1.5**3, rel=1e-5)
     assert float(metrics["kl"]) > 0
+
+
+def test_state_dependent_std_starts_at_its_init_and_learns_per_state():
+    """Every state starts at init_log_std; fitted to a target that depends on the observation, the
+    noise comes to differ between states (one shared vector could not), the mean network untouched."""
+    import optax
+
+    from agents import networks
+
+    obs = jax.random.normal(jax.random.PRNGKey(0), (64, 5))
+    target = jnp.where(obs[:, :1] > 0, -2.0, 0.0) * jnp.ones((1, 3))  # quieter where obs[0] > 0
+    policy = networks.GaussianPolicy((16,), 3, "relu", init_log_std=-0.5, state_dependent_std=True)
+    params = policy.init(jax.random.PRNGKey(1), obs)
+    mean0, log_std = policy.apply(params, obs)
+    np.testing.assert_allclose(log_std, -0.5 * np.ones((64, 3)))
+
+    def loss(p):
+        return jnp.mean((policy.apply(p, obs)[1] - target) ** 2)
+
+    opt = optax.adam(1e-2)
+    state = opt.init(params)
+    for _ in range(300):
+        grads = jax.grad(loss)(params)
+        updates, state = opt.update(grads, state)
+        params = optax.apply_updates(params, updates)
+    mean, log_std = policy.apply(params, obs)
+    assert float(loss(params)) < 0.05
+    quiet, loud = np.asarray(log_std)[np.asarray(obs[:, 0] > 0)], np.asarray(log_std)[np.asarray(obs[:, 0] <= 0)]
+    assert quiet.mean() < -1.5 and loud.mean() > -0.5
+    np.testing.assert_allclose(mean, mean0)  # the noise has its own network
+
+    shared = networks.GaussianPolicy((16,), 3, "relu", init_log_std=-0.5)
+    assert policy.apply(params, obs)[1].shape == (64, 3)
+    assert shared.apply(shared.init(jax.random.PRNGKey(1), obs), obs)[1].shape == (3,)

@@ -9,9 +9,11 @@ import os
 import signal
 import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -161,3 +163,27 @@ def test_no_readable_checkpoint_gives_none(tmp_path, broken):
         if f.is_file():
             f.unlink() if broken == "missing" else f.write_bytes(b"")
     assert Checkpointer(tmp_path / "ck").restore({"w": jnp.ones(3)}) is None
+
+
+def test_a_checkpoint_saved_on_other_devices_restores_here(tmp_path):
+    """A run saved where its arrays lived on another device (a GPU, or here the last of four host
+    devices in another process) restores from a shapes-only template onto this process' device."""
+    script = textwrap.dedent(
+        f"""
+        import os
+        os.environ["XLA_FLAGS"] = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"
+        import jax, jax.numpy as jnp
+        from mjxrl.checkpoint import Checkpointer
+        last = jax.devices()[3]
+        state = {{"w": jax.device_put(jnp.arange(6.0).reshape(2, 3), last), "n": jax.device_put(jnp.asarray(7), last)}}
+        saver = Checkpointer({str(tmp_path / "ck")!r})
+        saver.save(5, state, {{"where": "device 3"}})
+        saver.close()
+        """
+    )
+    subprocess.run([sys.executable, "-c", script], check=True, cwd=ROOT, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    template = {"w": jax.ShapeDtypeStruct((2, 3), jnp.float32), "n": jax.ShapeDtypeStruct((), jnp.int32)}
+    restored, meta, step = Checkpointer(tmp_path / "ck").restore(template)
+    assert step == 5 and meta == {"where": "device 3"}
+    np.testing.assert_array_equal(restored["w"], np.arange(6.0).reshape(2, 3))
+    assert int(restored["n"]) == 7 and restored["w"].devices() == {jax.devices()[0]}
