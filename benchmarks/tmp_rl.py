@@ -1,13 +1,22 @@
 """TMP-RL against TMP and TP-RL in the office domain: learning curves, transfer, a door that closes.
 
-    python benchmarks/tmp_rl.py [--runs 50] [--episodes 40] [--jobs 2] [--out DIR] [--name tmp_rl]
+    python benchmarks/tmp_rl.py [--runs 50] [--episodes 40] [--motion physics|grid] [--variant no_payload]
+                                [--out DIR] [--name tmp_rl]
 
 Task: deliver an object from room r3 to room r6, starting in room r1 (`envs/omni/maps/office_tmp.yaml`).
 Experiments (each `runs` independent runs of `episodes` episodes, seeds 0..runs-1, as the slides' 50 x 40):
   main       TMP, TP-RL and TMP-RL from scratch
-  door       the same three, with door d7 (on the best route, with a detour) closed from the middle episode on
+  door       the same three, with passage p0 between the corridors (on the best route; the detour costs
+             about 100 s) closed from the middle episode on
   transfer   TMP-RL continuing from the learned values of a main run, with the start moved to room
              r5, against TMP-RL from scratch on that start (the slides' change of initial state)
+Execution (`--motion`): `physics` drives every transition of every run's plan with the hierarchical
+navigation in MJX (`mjxrl.navigate.cell_mover`: value iteration over the learned primitives of
+`--variant`, the base's footprint checked against the map), all runs in lockstep and each episode's
+transitions in one batch, from the transition's start cell offset by U(-noise, noise); a move's time
+is the primitives it drove x 10 s, and a failed move (collision, stuck, out of primitives) costs
+`--failure-s` more. `grid` is the grid-level simulator: the value-iteration trajectory's primitives
+x 10 s, no failures. Crowds and doors as the domain file says, in both.
 Per episode: the executed plan's seconds (reward = minus that) and the expected seconds of the plan
 the learner would pick without exploring; the reference is the least expected time of any plan
 (Dijkstra over the symbolic graph with the true probabilities).
@@ -19,12 +28,18 @@ transfer figures; per-episode mean curves) and `<name>.png` (the curves).
 """
 
 import argparse
-import multiprocessing
+import copy
 import sys
+import time
+from collections import Counter
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(1, str(Path(__file__).resolve().parents[1]))
+
+from mjxrl import runtime  # noqa: E402
+
+runtime.configure()  # before any JAX computation (the office's grid planner is one)
 
 import numpy as np  # noqa: E402
 
@@ -32,61 +47,82 @@ ROOT = Path(__file__).resolve().parents[1]
 DOMAIN = ROOT / "envs" / "omni" / "maps" / "office_tmp.yaml"
 TASK = ("r1", "r3", "r6")
 TRANSFER_START = "r5"
-DOOR = "d7"
+DOOR = "p0"
 METHODS = ("tmp", "tp_rl", "tmp_rl")
 
 
-def _job(args):
-    kind, method, seed, episodes = args
-    import os
+def physics_motion(office, args, tally: Counter):
+    """Each transition driven by the hierarchical navigation in MJX (`mjxrl.navigate.cell_mover`), all
+    of an episode's transitions in one batch: its seconds are the primitives it drove x their 10 s,
+    plus `failure_s` when it failed (a collision, stuck, or out of primitives: the robot is put at
+    the destination by hand)."""
+    from mjxrl import navigate, primitives
+    from planners import grid_vi
 
-    os.environ.setdefault("JAX_PLATFORMS", "cpu")
-    from planners import tmp_rl
+    lib = primitives.load(args.variant)
+    batch = args.runs * 8  # most plans have at most 8 transitions; a longer episode takes a second call
+    mover = navigate.cell_mover(
+        office.map, lib.env, lib.act, grid_vi.GridConfig(), batch, args.max_primitives, office.radius, args.noise
+    )
+    rng = np.random.default_rng(12345)
 
-    office = tmp_rl.Office(DOMAIN)
-    cfg = tmp_rl.TMPConfig()
-    if kind == "main":
-        r = tmp_rl.experiment(office, method, TASK, episodes, seed, cfg)
-    elif kind == "door":
-        r = tmp_rl.experiment(office, method, TASK, episodes, seed, cfg, door_change=(episodes // 2, DOOR))
-    else:  # transfer: learn on the main task, then move the start; or start there from scratch
-        task = (TRANSFER_START, TASK[1], TASK[2])
-        learner = None
-        if method == "tmp_rl_transfer":
-            learner = tmp_rl.experiment(office, "tmp_rl", TASK, episodes, seed, cfg)["learner"]
-        r = tmp_rl.experiment(office, "tmp_rl", task, episodes // 2, seed + 10_000, cfg, learner=learner)
-    learner = r.pop("learner")
-    r["clingo_calls"], r["timeouts"] = learner.clingo_calls, learner.timeouts
-    return kind, method, seed, r
+    def motion(edges):
+        count, outcome = mover([office.cell(e[0]) for e in edges], [office.cell(e[2]) for e in edges], rng)
+        tally.update(outcome.tolist())
+        return count * office.seconds_per_primitive + np.where(outcome == "success", 0.0, args.failure_s)
+
+    return motion
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=50)
     parser.add_argument("--episodes", type=int, default=40)
-    parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--motion", choices=("physics", "grid"), default="physics")
+    parser.add_argument("--variant", default="no_payload", help="primitive library (physics motion)")
+    parser.add_argument("--noise", type=float, default=0.02, help="start offset of each move, m and rad")
+    parser.add_argument("--failure-s", type=float, default=300.0, help="seconds a failed move costs on top")
+    parser.add_argument("--max-primitives", type=int, default=24, help="primitives a move may take")
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--name", default="tmp_rl")
     args = parser.parse_args()
-    if args.runs < 1 or args.episodes < 4 or args.jobs < 1:
-        parser.error("--runs and --jobs must be >= 1 and --episodes >= 4")
+    if args.runs < 1 or args.episodes < 4 or args.max_primitives < 1 or args.failure_s < 0 or args.noise < 0:
+        parser.error("--runs and --max-primitives must be >= 1, --episodes >= 4, --failure-s and --noise >= 0")
     from common import header, write
 
     from planners import tmp_rl
 
     office = tmp_rl.Office(DOMAIN)
+    cfg = tmp_rl.TMPConfig()
     closed = dict(office.p_open, **{DOOR: 0.0})
     best = office.best_expected(*TASK)
     best_closed = office.best_expected(*TASK, closed)
     best_transfer = office.best_expected(TRANSFER_START, *TASK[1:])
-    jobs = [(k, m, s, args.episodes) for k in ("main", "door") for m in METHODS for s in range(args.runs)]
-    jobs += [("transfer", m, s, args.episodes) for m in ("tmp_rl_transfer", "tmp_rl_scratch") for s in range(args.runs)]
+    tally: Counter = Counter()
+    motion = physics_motion(office, args, tally) if args.motion == "physics" else None
+    tick = time.perf_counter()
+    # every run of an experiment in lockstep: main and door first, then the transfer, which continues
+    # the main experiment's TMP-RL learners with the start moved (against TMP-RL from scratch there)
+    first = [(k, m, s) for k in ("main", "door") for m in METHODS for s in range(args.runs)]
+    jobs = [tmp_rl.Job(m, TASK, s, (args.episodes // 2, DOOR) if k == "door" else None) for k, m, s in first]
+    done = tmp_rl.experiments(office, jobs, args.episodes, cfg, motion)
+    print(
+        f"main and door: {len(jobs)} runs x {args.episodes} episodes in {time.perf_counter() - tick:.0f} s", flush=True
+    )
     results: dict = {}
-    with multiprocessing.get_context("spawn").Pool(args.jobs) as pool:
-        for n, (kind, method, _seed, r) in enumerate(pool.imap_unordered(_job, jobs), 1):
-            results.setdefault(kind, {}).setdefault(method, []).append(r)
-            if n % 20 == 0 or n == len(jobs):
-                print(f"{n}/{len(jobs)} runs done", flush=True)
+    for (kind, method, _), r in zip(first, done, strict=True):
+        results.setdefault(kind, {}).setdefault(method, []).append(r)
+    moved = (TRANSFER_START, TASK[1], TASK[2])
+    learned = [copy.deepcopy(r["learner"]) for r in results["main"]["tmp_rl"]]
+    second = [tmp_rl.Job("tmp_rl", moved, s + 10_000, None, learned[s]) for s in range(args.runs)]
+    second += [tmp_rl.Job("tmp_rl", moved, s + 10_000) for s in range(args.runs)]
+    done = tmp_rl.experiments(office, second, args.episodes // 2, cfg, motion)
+    for i, r in enumerate(done):
+        results.setdefault("transfer", {}).setdefault(
+            "tmp_rl_transfer" if i < args.runs else "tmp_rl_scratch", []
+        ).append(r)
+    seconds = time.perf_counter() - tick
+    print(f"all runs in {seconds:.0f} s", flush=True)
     curves, figures = {}, {}
     for kind, methods in results.items():
         for method, runs in methods.items():
@@ -96,8 +132,8 @@ def main() -> None:
                 "executed_seconds": cost.mean(0).tolist(),
                 "executed_seconds_std": cost.std(0).tolist(),
                 "greedy_expected_seconds": greedy.mean(0).tolist(),
-                "clingo_calls": int(sum(r["clingo_calls"] for r in runs)),
-                "solver_timeouts": int(sum(r["timeouts"] for r in runs)),
+                "clingo_calls": int(sum(r["learner"].clingo_calls for r in runs)),
+                "solver_timeouts": int(sum(r["learner"].timeouts for r in runs)),
             }
             figures[f"{kind}_{method}_final_cost"] = float(greedy[:, -5:].mean())
             figures[f"{kind}_{method}_final_executed"] = float(cost[:, -5:].mean())
@@ -114,6 +150,19 @@ def main() -> None:
     record.update(
         runs=args.runs,
         episodes=args.episodes,
+        motion=args.motion,
+        physics=None
+        if motion is None
+        else {
+            "variant": args.variant,
+            "start_noise": args.noise,
+            "failure_s": args.failure_s,
+            "max_primitives": args.max_primitives,
+            "moves": int(sum(tally.values())),
+            "outcomes": dict(tally),
+            "move_success_rate": tally["success"] / max(1, sum(tally.values())),
+        },
+        seconds=round(seconds, 1),
         task={"start": TASK[0], "pickup": TASK[1], "deliver": TASK[2]},
         door=DOOR,
         transfer_start=TRANSFER_START,
@@ -126,6 +175,8 @@ def main() -> None:
     plot(curves, figures, path.with_suffix(".png"), args)
     for k, v in figures.items():
         print(f"{k:>32}: {v:.1f}" if isinstance(v, float) else f"{k:>32}: {v}")
+    if motion is not None:
+        print(f"moves in the physics: {record['physics']['moves']}, outcomes {dict(tally)}")
     print(f"wrote {path} and {path.with_suffix('.png')}")
 
 

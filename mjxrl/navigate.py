@@ -219,16 +219,35 @@ def make_executor(env, act, payload=None):
     return jax.jit(run)
 
 
+def programs(env, act, cfg, payload=None):
+    """The two compiled calls a navigation makes, (execute, solve); pass them to `navigate` to reuse
+    them (and their compilations) across calls of the same batch size."""
+    return make_executor(env, act, payload), jax.jit(lambda o, g, v: grid_vi.solve_batch(o, g, cfg, v))
+
+
 def navigate(
-    m: maps.Map, act, env, starts, goals, hidden, cfg, sensing, max_primitives, radius=omni.BASE_RADIUS, payload=None
+    m: maps.Map,
+    act,
+    env,
+    starts,
+    goals,
+    hidden,
+    cfg,
+    sensing,
+    max_primitives,
+    radius=omni.BASE_RADIUS,
+    payload=None,
+    start_offsets=None,
+    compiled=None,
 ) -> dict:
-    """Run len(starts) navigations in lockstep; per run its record, and the batch's timings."""
+    """Run len(starts) navigations in lockstep; per run its record, and the batch's timings.
+    `start_offsets` [n, 3] (m, m, rad) move each start pose from its cell's centre (heading 0);
+    `compiled` is `programs(env, act, cfg, payload)`, built here when not given."""
     n = starts.shape[0]
     h, w = m.occupied.shape
     known = np.repeat(m.occupied[None], n, 0)
     truth = known | hidden
-    execute = make_executor(env, act, payload)
-    solve = jax.jit(lambda o, g, v: grid_vi.solve_batch(o, g, cfg, v))
+    execute, solve = compiled or programs(env, act, cfg, payload)
     goals_j = jnp.asarray(goals, jnp.int32)
     values = jnp.zeros((n, h, w), jnp.float32)
     tick = time.perf_counter()
@@ -237,6 +256,8 @@ def navigate(
     first_solve_s = time.perf_counter() - tick
     centers = lambda cells: np.array([maps.cell_center(m, tuple(c)) for c in cells])  # noqa: E731
     pose = np.concatenate([centers(starts), np.zeros((n, 1))], 1)
+    if start_offsets is not None:
+        pose = pose + np.asarray(start_offsets, pose.dtype)
     cell = starts.copy()
     status = np.array(["running"] * n, dtype=object)
     record = [{"cells": [cell[i].tolist()], "primitives": [], "poses": [pose[i].tolist()]} for i in range(n)]
@@ -320,6 +341,31 @@ def navigate(
         "first_solve_ms_with_compile": first_solve_s * 1e3,
         "per_run": record,
     }
+
+
+def cell_mover(m: maps.Map, env, act, cfg, batch: int, max_primitives: int, radius=omni.BASE_RADIUS, noise=0.0):
+    """Moves between cells in the physics, `batch` at a time through one compilation:
+    `move(starts [k, 2], goals [k, 2], rng) -> (primitives [k], outcomes [k])`, each move a navigation
+    from its start cell's centre (offset by U(-noise, noise) in x, y (m) and heading (rad), drawn from
+    `rng`) to its goal cell on the map as it is (nothing hidden); the primitives it drove, and its
+    outcome (success, collision, stuck or timeout after `max_primitives`)."""
+    compiled = programs(env, act, cfg)
+    nothing = np.zeros((batch, *m.occupied.shape), bool)
+
+    def move(starts, goals, rng):
+        starts, goals = np.asarray(starts, int).reshape(-1, 2), np.asarray(goals, int).reshape(-1, 2)
+        count, outcomes = [], []
+        for i in range(0, len(starts), batch):
+            s, g = starts[i : i + batch], goals[i : i + batch]
+            k = len(s)
+            s, g = (np.concatenate([a, np.repeat(a[:1], batch - k, 0)]) for a in (s, g))  # one shape, one compile
+            offsets = rng.uniform(-1.0, 1.0, (batch, 3)) * noise
+            res = navigate(m, act, env, s, g, nothing, cfg, 0.0, max_primitives, radius, None, offsets, compiled)
+            count += [len(r["primitives"]) for r in res["per_run"][:k]]
+            outcomes += [r["outcome"] for r in res["per_run"][:k]]
+        return np.array(count, int), np.array(outcomes, object)
+
+    return move
 
 
 def driven_poses(run: dict) -> np.ndarray:

@@ -14,10 +14,14 @@ map) delivers an object: from its start room to the pickup room, then to the del
   (`grid_vi`): its trajectory on the map, in movement primitives, gives the action's cost.
 - R-learning: update (1) of the slides on every executed transition, with learning rates alpha and
   beta; `R(s, a)` and the gain `rho(s, a)` (indexed by state and action, as the plan quality sums it).
-- Execution (`Office.execute`): a grid-level simulator calibrated against hierarchical navigation,
-  where a movement primitive takes one 10 s episode (`seconds_per_primitive`); crossing a crowded
-  corridor multiplies the time by a factor drawn from U(1, crowd), and a closed door (open with its
+- Execution (`Office.execute`): each transition's motion time, either measured in the physics (the
+  hierarchical navigation in MJX, `mjxrl.navigate.cell_mover`, passed in as `motion`) or from the
+  grid (the value-iteration trajectory's primitives x `seconds_per_primitive`, 10 s each); crossing a
+  crowded corridor multiplies it by a factor drawn from U(1, crowd), and a closed door (open with its
   probability on each attempt) costs `closed_wait_s` before it is opened. Reward = -execution time.
+  The base is a disc (`radius`): rooms, door sides and trajectories are those it can stand in.
+  `experiments` runs many runs in lockstep, an episode of each at a time, so that one batched call
+  moves every run's plan.
 
 Three planners share the loop (Algorithm 2 of the slides, with Algorithm 1 inside):
   tmp     task-motion planning: costs from the motion planner only, never updated (no exploration)
@@ -38,6 +42,7 @@ import numpy as np
 import yaml
 
 from planners import grid_vi, maps
+from robots.omni import BASE_RADIUS
 
 ENCODING = """
 side(D,R) :- joins(D,R).
@@ -88,11 +93,13 @@ def _symbol(loc) -> str:
 class Office:
     """The office domain: its map, rooms, doors, crowds, the symbolic graph and its motion costs."""
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path, radius: float = BASE_RADIUS):
         path = Path(path)
         spec = yaml.safe_load(path.read_text())
-        self.spec = spec
+        self.spec, self.path, self.radius = spec, path, radius
         self.map = maps.load(path.parent / spec["map"])
+        # what the base can stand in (its disc clear of the map), as navigation plans it
+        self.blocked = maps.inflate(self.map, self.map.occupied, radius)
         self.rooms = {k: tuple(v) for k, v in spec["rooms"].items()}
         self.doors = spec["doors"]
         self.crowds = spec.get("crowds", {})
@@ -103,13 +110,18 @@ class Office:
         self.motion = self._motion_costs()
 
     def side_cell(self, door: str, room: str) -> tuple[int, int]:
-        """The free cell next to the door on `room`'s side."""
+        """The nearest cell free for the base on `room`'s side of the door's middle cell, along the
+        door's normal (a door in a horizontal wall opens up and down)."""
         cells = [tuple(c) for c in self.doors[door]["cells"]]
-        target = np.array(self.rooms[room])
-        r, c = cells[0]
-        options = [(r + dr, c + dc) for dr, dc in ((1, 0), (-1, 0), (0, 1), (0, -1))]
-        options = [o for o in options if o not in cells and not self.map.occupied[o]]
-        return min(options, key=lambda o: np.abs(np.array(o) - target).sum())
+        r, c = cells[len(cells) // 2]
+        target = self.rooms[room]
+        horizontal = len({row for row, _ in cells}) == 1
+        normal = (int(np.sign(target[0] - r)), 0) if horizontal else (0, int(np.sign(target[1] - c)))
+        for k in (1, 2, 3):
+            o = (r + k * normal[0], c + k * normal[1])
+            if normal != (0, 0) and not self.blocked[o]:
+                return o
+        raise ValueError(f"door {door} of {self.path} leaves no room for the base ({self.radius} m) on {room}'s side")
 
     def cell(self, loc) -> tuple[int, int]:
         return self.rooms[loc[1]] if loc[0] == "c" else self.side_cell(loc[1], loc[2])
@@ -135,9 +147,13 @@ class Office:
         return edges
 
     def _motion_costs(self) -> dict:
-        """Primitives of each edge's trajectory (grid value iteration, doors open, batched over goal cells)."""
+        """Primitives of each edge's trajectory (grid value iteration on the map the base can stand in, doors
+        open, batched over goal cells)."""
         goals = sorted({self.cell(e[2]) for e in self.edges})
-        occ = np.repeat(self.map.occupied[None], len(goals), 0)
+        for room, cell in self.rooms.items():
+            if self.blocked[cell]:
+                raise ValueError(f"room {room}'s cell {cell} in {self.path} is too near a wall for the base")
+        occ = np.repeat(self.blocked[None], len(goals), 0)
         cfg = grid_vi.GridConfig()
         sol = grid_vi.solve_batch(jnp.asarray(occ), jnp.asarray(goals, jnp.int32), cfg)
         policy = {g: np.asarray(sol.policy[i]) for i, g in enumerate(goals)}
@@ -149,12 +165,19 @@ class Office:
             out[(loc, action, nxt)] = {"primitives": len(moves), "path": path}
         return out
 
-    def execute(self, plan: list[tuple], rng: np.random.Generator, p_open: dict | None = None) -> list[float]:
-        """Seconds each transition of `plan` took in the simulator."""
+    def execute(
+        self, plan: list[tuple], rng: np.random.Generator, p_open: dict | None = None, motion=None
+    ) -> list[float]:
+        """Seconds each transition of `plan` took: its motion's seconds (`motion`, one per transition,
+        e.g. measured in the physics; by default the grid trajectory's primitives x
+        `seconds_per_primitive`), times a crowd factor, plus the wait at a closed door."""
         p_open = p_open or self.p_open
         out = []
-        for loc, action, nxt in plan:
-            seconds = self.motion[(loc, action, nxt)]["primitives"] * self.seconds_per_primitive
+        for i, (loc, action, nxt) in enumerate(plan):
+            if motion is None:
+                seconds = self.motion[(loc, action, nxt)]["primitives"] * self.seconds_per_primitive
+            else:
+                seconds = float(motion[i])
             room = self.room_of(loc)
             if action[0] != "through" and room in self.crowds:
                 seconds *= rng.uniform(1.0, self.crowds[room])
@@ -331,6 +354,62 @@ class Learner:
             self.executed.add((edge[0], edge[1]))
 
 
+@dataclasses.dataclass
+class Job:
+    """One run: a method on a task from a seed; `door_change` = (episode, door) closes that door from
+    then on; `learner` continues a learner (a transfer), else a new one."""
+
+    method: str
+    task: tuple
+    seed: int
+    door_change: tuple | None = None
+    learner: "Learner | None" = None
+
+
+def experiments(office: Office, jobs: list[Job], episodes: int, cfg: TMPConfig, motion=None) -> list[dict]:
+    """The runs of `jobs` in lockstep, one episode of every run at a time, so that one call executes
+    every run's plan. `motion(edges) -> seconds [len(edges)]` gives each transition's motion time
+    (e.g. the hierarchical navigation in the physics, batched over the edges); None: the grid's.
+
+    Per run and episode: `costs` (the executed plan's seconds) and `greedy_expected` (the expected
+    seconds, under the true door and crowd probabilities and the grid's motion times, of the plan the
+    learner would choose without exploring)."""
+    runs = []
+    for job in jobs:
+        runs.append(
+            {
+                "job": job,
+                "rng": np.random.default_rng(job.seed),
+                "learner": job.learner or Learner(office, job.method, cfg),
+                "p_open": dict(office.p_open),
+                "out": {"costs": [], "greedy_expected": [], "explored": [], "planning_seconds": []},
+            }
+        )
+    for ep in range(episodes):
+        plans = []
+        for r in runs:
+            job, out = r["job"], r["out"]
+            if job.door_change and ep == job.door_change[0]:
+                r["p_open"][job.door_change[1]] = 0.0
+            tick = time.perf_counter()
+            plan, explore = r["learner"].plan(*job.task, r["rng"])
+            out["planning_seconds"].append(time.perf_counter() - tick)
+            out["explored"].append(explore)
+            plans.append(plan)
+        edges = [e for plan in plans for e in plan]
+        moved = None if motion is None else np.asarray(motion(edges), float)
+        at = 0
+        for r, plan in zip(runs, plans, strict=True):
+            job, out, learner = r["job"], r["out"], r["learner"]
+            seconds = office.execute(plan, r["rng"], r["p_open"], None if moved is None else moved[at : at + len(plan)])
+            at += len(plan)
+            learner.learn(plan, seconds)
+            out["costs"].append(float(sum(seconds)))
+            greedy = learner.greedy(*job.task)
+            out["greedy_expected"].append(float(sum(office.expected_seconds(e, r["p_open"]) for e in greedy)))
+    return [{**r["out"], "learner": r["learner"]} for r in runs]
+
+
 def experiment(
     office: Office,
     method: str,
@@ -340,32 +419,8 @@ def experiment(
     cfg: TMPConfig,
     door_change: tuple | None = None,
     learner: Learner | None = None,
+    motion=None,
 ) -> dict:
-    """One run of `episodes` deliveries; `door_change` = (episode, door) closes that door from then on.
-
-    Per episode: `costs` (the executed plan's seconds) and `greedy_expected` (the expected seconds, under
-    the true door and crowd probabilities, of the plan the learner would choose without exploring).
-    """
-    rng = np.random.default_rng(seed)
-    learner = learner or Learner(office, method, cfg)
-    p_open = dict(office.p_open)
-    costs, greedy_expected, explored, seconds_planning = [], [], [], []
-    for ep in range(episodes):
-        if door_change and ep == door_change[0]:
-            p_open[door_change[1]] = 0.0
-        tick = time.perf_counter()
-        plan, explore = learner.plan(*task, rng)
-        seconds_planning.append(time.perf_counter() - tick)
-        seconds = office.execute(plan, rng, p_open)
-        learner.learn(plan, seconds)
-        costs.append(float(sum(seconds)))
-        greedy = learner.greedy(*task)
-        greedy_expected.append(float(sum(office.expected_seconds(e, p_open) for e in greedy)))
-        explored.append(explore)
-    return {
-        "costs": costs,
-        "greedy_expected": greedy_expected,
-        "explored": explored,
-        "planning_seconds": seconds_planning,
-        "learner": learner,
-    }
+    """One run of `episodes` deliveries (`experiments` of one job): its costs, greedy_expected,
+    explored, planning_seconds, and its learner."""
+    return experiments(office, [Job(method, task, seed, door_change, learner)], episodes, cfg, motion)[0]

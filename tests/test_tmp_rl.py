@@ -103,3 +103,36 @@ def test_tmp_repeats_its_plan_and_learners_improve_on_it(office):
     assert learned["greedy_expected"][-1] < tmp["greedy_expected"][0]
     with pytest.raises(ValueError, match="method must be"):
         tmp_rl.Learner(office, "rl", cfg)
+
+
+def test_lockstep_runs_match_runs_alone_and_use_the_given_motion(office):
+    """`experiments` advances runs in lockstep with the results of each run alone; a motion callback
+    replaces the grid's motion times (the same times give the same costs; zero motion leaves only the
+    closed doors' waits)."""
+    cfg = tmp_rl.TMPConfig()
+    jobs = [tmp_rl.Job("tmp_rl", TASK, 3), tmp_rl.Job("tp_rl", TASK, 4, (2, "p0"))]
+    together = tmp_rl.experiments(office, jobs, 5, cfg)
+    alone = [tmp_rl.experiment(office, j.method, j.task, 5, j.seed, cfg, j.door_change) for j in jobs]
+    for a, b in zip(together, alone, strict=True):
+        assert a["costs"] == b["costs"] and a["greedy_expected"] == b["greedy_expected"]
+    calls = []
+
+    def grid(edges):
+        calls.append(len(edges))
+        return [office.motion[e]["primitives"] * office.seconds_per_primitive for e in edges]
+
+    same = tmp_rl.experiments(office, jobs, 5, cfg, grid)
+    assert [r["costs"] for r in same] == [r["costs"] for r in together]
+    assert len(calls) == 5 and all(n > 2 * 5 for n in calls)  # one call an episode, both runs' plans in it
+    still = tmp_rl.experiment(office, "tmp", TASK, 4, 0, cfg, motion=lambda edges: np.zeros(len(edges)))
+    assert all(c % office.wait == 0 for c in still["costs"])
+
+
+def test_doors_and_rooms_leave_room_for_the_base(office):
+    """Every location is a cell the 0.185 m base can stand in (its disc clear of the map, checked
+    here by hand from the cells around it), and every transition has a trajectory."""
+    m = office.map
+    for loc in {e[0] for e in office.edges}:
+        r, c = office.cell(loc)
+        assert not m.occupied[r - 1 : r + 2, c - 1 : c + 2].any(), loc  # a wall within a cell closes it
+    assert all(v["primitives"] >= 1 for v in office.motion.values())
