@@ -1,11 +1,11 @@
-seed: 0
+seed: 1
 eval_seed: 1000003
-eval_episodes: 64
+eval_episodes: 1024
 network: default
-checkpoint_every: 1
+checkpoint_every: 5
 keep_checkpoints: 2
 seeds: 1
-resume: false
+resume: true
 devices: '1'
 env:
   name: omni_primitive
@@ -22,14 +22,17 @@ env:
   payload_x: 0.1
   payload_y: 0.05
   traction_mu: 0.6
+  payload_max: 0.0
+  payload_reach: 0.12
 algo:
   name: ppo
-  total_steps: 300000
-  num_envs: 128
+  total_steps: 32000000
+  num_envs: 2048
   unroll_length: 10
-  update_epochs: 8
-  num_minibatches: 4
+  update_epochs: 4
+  num_minibatches: 8
   learning_rate: 0.0003
+  desired_kl: 0.01
   discount: 0.97
   gae_lambda: 0.95
   clip_epsilon: 0.2
@@ -41,5 +44,5 @@ algo:
   normalize_observations: true
   reward_scale: 1.0
   init_log_std: -0.5
-  num_chunks: 10
-run_dir: /work/main/benchmarks/results/omni_runs/no_payload
+  num_chunks: 40
+run_dir: runs/primitives/gpu/omni_primitive/ppo/no_payload/seed1
