@@ -51,7 +51,7 @@ DOOR = "p0"
 METHODS = ("tmp", "tp_rl", "tmp_rl")
 
 
-def physics_motion(office, args, tally: Counter):
+def physics_motion(office, args, tally: Counter, runs: int):
     """Each transition driven by the hierarchical navigation in MJX (`mjxrl.navigate.cell_mover`), all
     of an episode's transitions in one batch: its seconds are the primitives it drove x their 10 s,
     plus `failure_s` when it failed (a collision, stuck, or out of primitives: the robot is put at
@@ -60,7 +60,7 @@ def physics_motion(office, args, tally: Counter):
     from planners import grid_vi
 
     lib = primitives.load(args.variant)
-    batch = args.runs * 8  # most plans have at most 8 transitions; a longer episode takes a second call
+    batch = runs * 8  # `runs` in lockstep; most plans have at most 8 transitions, a longer episode takes two calls
     mover = navigate.cell_mover(
         office.map, lib.env, lib.act, grid_vi.GridConfig(), batch, args.max_primitives, office.radius, args.noise
     )
@@ -99,12 +99,13 @@ def main() -> None:
     best_closed = office.best_expected(*TASK, closed)
     best_transfer = office.best_expected(TRANSFER_START, *TASK[1:])
     tally: Counter = Counter()
-    motion = physics_motion(office, args, tally) if args.motion == "physics" else None
+    physics = args.motion == "physics"
     tick = time.perf_counter()
     # every run of an experiment in lockstep: main and door first, then the transfer, which continues
     # the main experiment's TMP-RL learners with the start moved (against TMP-RL from scratch there)
     first = [(k, m, s) for k in ("main", "door") for m in METHODS for s in range(args.runs)]
     jobs = [tmp_rl.Job(m, TASK, s, (args.episodes // 2, DOOR) if k == "door" else None) for k, m, s in first]
+    motion = physics_motion(office, args, tally, len(jobs)) if physics else None
     done = tmp_rl.experiments(office, jobs, args.episodes, cfg, motion)
     print(
         f"main and door: {len(jobs)} runs x {args.episodes} episodes in {time.perf_counter() - tick:.0f} s", flush=True
@@ -116,6 +117,7 @@ def main() -> None:
     learned = [copy.deepcopy(r["learner"]) for r in results["main"]["tmp_rl"]]
     second = [tmp_rl.Job("tmp_rl", moved, s + 10_000, None, learned[s]) for s in range(args.runs)]
     second += [tmp_rl.Job("tmp_rl", moved, s + 10_000) for s in range(args.runs)]
+    motion = physics_motion(office, args, tally, len(second)) if physics else None
     done = tmp_rl.experiments(office, second, args.episodes // 2, cfg, motion)
     for i, r in enumerate(done):
         results.setdefault("transfer", {}).setdefault(
@@ -152,7 +154,7 @@ def main() -> None:
         episodes=args.episodes,
         motion=args.motion,
         physics=None
-        if motion is None
+        if not physics
         else {
             "variant": args.variant,
             "start_noise": args.noise,
@@ -175,7 +177,7 @@ def main() -> None:
     plot(curves, figures, path.with_suffix(".png"), args)
     for k, v in figures.items():
         print(f"{k:>32}: {v:.1f}" if isinstance(v, float) else f"{k:>32}: {v}")
-    if motion is not None:
+    if physics:
         print(f"moves in the physics: {record['physics']['moves']}, outcomes {dict(tally)}")
     print(f"wrote {path} and {path.with_suffix('.png')}")
 
@@ -211,7 +213,7 @@ def plot(curves, figures, path, args) -> None:
         ax.set_title(title, fontsize=10)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    fig.suptitle(f"TMP-RL in the office domain: mean over {args.runs} runs", fontsize=10)
+    fig.suptitle(f"TMP-RL in the office domain: mean over {args.runs} runs, moves in the {args.motion}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
