@@ -69,6 +69,8 @@ def physics_motion(office, args, tally: Counter, runs: int):
     def motion(edges):
         count, outcome = mover([office.cell(e[0]) for e in edges], [office.cell(e[2]) for e in edges], rng)
         tally.update(outcome.tolist())
+        grid = np.array([office.motion[e]["primitives"] for e in edges])
+        tally.update({"more_primitives_than_grid": int((count > grid).sum()), "fewer": int((count < grid).sum())})
         return count * office.seconds_per_primitive + np.where(outcome == "success", 0.0, args.failure_s)
 
     return motion
@@ -148,6 +150,7 @@ def main() -> None:
     figures["tmp_rl_ends_cheapest"] = bool(
         figures["tmp_rl_final_cost"] <= min(figures["tmp_final_cost"], figures["tp_rl_final_cost"])
     )
+    moves = sum(tally[k] for k in ("success", "collision", "stuck", "timeout"))
     record = header(args.name)
     record.update(
         runs=args.runs,
@@ -160,9 +163,12 @@ def main() -> None:
             "start_noise": args.noise,
             "failure_s": args.failure_s,
             "max_primitives": args.max_primitives,
-            "moves": int(sum(tally.values())),
-            "outcomes": dict(tally),
-            "move_success_rate": tally["success"] / max(1, sum(tally.values())),
+            "moves": moves,
+            "outcomes": {k: tally[k] for k in ("success", "collision", "stuck", "timeout")},
+            "move_success_rate": tally["success"] / max(1, moves),
+            # moves whose primitives differ from their grid trajectory's (the grid simulator's time)
+            "moves_longer_than_grid": tally["more_primitives_than_grid"],
+            "moves_shorter_than_grid": tally["fewer"],
         },
         seconds=round(seconds, 1),
         task={"start": TASK[0], "pickup": TASK[1], "deliver": TASK[2]},
@@ -178,7 +184,11 @@ def main() -> None:
     for k, v in figures.items():
         print(f"{k:>32}: {v:.1f}" if isinstance(v, float) else f"{k:>32}: {v}")
     if physics:
-        print(f"moves in the physics: {record['physics']['moves']}, outcomes {dict(tally)}")
+        p = record["physics"]
+        print(
+            f"moves in the physics: {moves}, outcomes {p['outcomes']}, longer / shorter than their grid "
+            f"trajectory: {p['moves_longer_than_grid']} / {p['moves_shorter_than_grid']}"
+        )
     print(f"wrote {path} and {path.with_suffix('.png')}")
 
 
