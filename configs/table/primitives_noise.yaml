@@ -1,0 +1,22 @@
+# An experiment beside the primitives table (configs/table/primitives.yaml), its no_payload row with
+# the policy's noise per state: one shared noise vector shrinks for all eight primitives once six are
+# precise, and the other two stop exploring (benchmarks/README.md, the primitives on the GPU).
+#   python -m mjxrl.reproduce table=primitives_noise [time_limit=SECONDS]
+# Two rows, each its own program (they differ in the algorithm's settings), three seeds each.
+paper: primitives
+envs: [omni_primitive]
+algos: [ppo]
+seeds: [0, 1, 2]
+rows:
+  state_std: [env.precision_c=0.03, env.start_noise=0.02, algo.state_dependent_std=true]
+  state_std_entropy: [env.precision_c=0.03, env.start_noise=0.02, algo.state_dependent_std=true, algo.entropy_coef=0.001]
+scales:
+  gpu:                            # the primitives table's gpu settings, 16 M steps a cell (about 270 s a row on an H200)
+    train: [algo.num_envs=2048, algo.unroll_length=10, algo.num_minibatches=8, algo.update_epochs=4, algo.desired_kl=0.01,
+            algo.total_steps=16000000, algo.num_chunks=20, algo.discount=0.97, eval_episodes=1024]
+    evaluate: {runs: 100}
+  smoke:
+    train: [algo.num_envs=8, algo.unroll_length=10, algo.num_minibatches=2, algo.update_epochs=1,
+            algo.total_steps=160, algo.num_chunks=2, eval_episodes=8]
+    evaluate: {runs: 4}
+    seeds: [0]
