@@ -82,7 +82,8 @@ def split_policy_output(out: jax.Array) -> tuple[jax.Array, jax.Array]:
 
 class GaussianPolicy(nn.Module):
     """A Gaussian policy head for PPO: the MLP gives the mean, `log_std` is a free parameter per
-    action dimension (state independent). Returns `(mean [..., A], log_std [A])`.
+    action dimension (state independent). Returns `(mean [..., A], log_std [A])`, or with
+    `state_dependent_std` `(mean [..., A], log_std [..., A])`.
 
     `state_dependent_std`: log_std is `init_log_std` plus a second MLP of the observation whose last
     layer starts at zero (so every state starts at `init_log_std`), `[..., A]`. A goal-conditioned

@@ -19,17 +19,19 @@ step() {  # seconds, then the command
   local limit=$1; shift
   echo "== $* (at most ${limit} s)"
   local tick=$SECONDS
-  timeout "$limit" "$@" || echo "!! exit $? after $(( SECONDS - tick )) s: $*"
+  timeout -k 10 "$limit" "$@" || echo "!! exit $? after $(( SECONDS - tick )) s: $*"
   echo "== $(( SECONDS - tick )) s"
 }
-train="python benchmarks/train_throughput.py --scale gpu_short --out $out"
+train=(python benchmarks/train_throughput.py --scale gpu_short --out "$out")
 case "${1:-all}" in
   1)
     step 90 python benchmarks/env_throughput.py --num-envs 1024 4096 16384 --steps 50 --repeats 2 --out "$out"
-    step 240 $train --only ppo brax_ppo
+    step 240 "${train[@]}" --only ppo brax_ppo
     step 200 python benchmarks/planners_vs_ompl.py --n 1024 --n-ompl 32 --workers "$workers" --out "$out" ;;
   2)
-    step 480 $train --only sac brax_sac td3 ddpg --previous benchmarks/results/train_throughput.json
+    previous=()
+    [ -f benchmarks/results/train_throughput.json ] && previous=(--previous benchmarks/results/train_throughput.json)
+    step 480 "${train[@]}" --only sac brax_sac td3 ddpg "${previous[@]}"
     step 30 python benchmarks/collision_throughput.py --out "$out"
     step 60 python benchmarks/grid_vi.py --skip-numpy-1m --out "$out" ;;
   3)
@@ -37,8 +39,9 @@ case "${1:-all}" in
       --name train_throughput_solve --out "$out" ;;
   all)
     bash "$0" 1
-    [ "$out/train_throughput.json" -ef benchmarks/results/train_throughput.json ] ||
+    if [ -f "$out/train_throughput.json" ] && ! [ "$out/train_throughput.json" -ef benchmarks/results/train_throughput.json ]; then
       cp "$out/train_throughput.json" benchmarks/results/train_throughput.json
+    fi
     bash "$0" 2 && bash "$0" 3 ;;
   *)
     echo "usage: bash benchmarks/run_all.sh [1|2|3|all]" >&2; exit 2 ;;

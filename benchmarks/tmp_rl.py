@@ -15,8 +15,8 @@ navigation in MJX (`mjxrl.navigate.cell_mover`: value iteration over the learned
 `--variant`, the base's footprint checked against the map), all runs in lockstep and each episode's
 transitions in one batch, from the transition's start cell offset by U(-noise, noise); a move's time
 is the primitives it drove x 10 s, and a failed move (collision, stuck, out of primitives) costs
-`--failure-s` more. `grid` is the grid-level simulator: the value-iteration trajectory's primitives
-x 10 s, no failures. Crowds and doors as the domain file says, in both.
+`--failure-s` more (both times a crowd's factor). `grid` is the grid-level simulator: the
+value-iteration trajectory's primitives x 10 s, no failures. Crowds and doors as the domain file says, in both.
 Per episode: the executed plan's seconds (reward = minus that) and the expected seconds of the plan
 the learner would pick without exploring; the reference is the least expected time of any plan
 (Dijkstra over the symbolic graph with the true probabilities).
@@ -55,12 +55,12 @@ def physics_motion(office, args, tally: Counter, runs: int):
     """Each transition driven by the hierarchical navigation in MJX (`mjxrl.navigate.cell_mover`), all
     of an episode's transitions in one batch: its seconds are the primitives it drove x their 10 s,
     plus `failure_s` when it failed (a collision, stuck, or out of primitives: the robot is put at
-    the destination by hand)."""
+    the destination by hand); a crowd's factor scales the whole (`Office.execute`)."""
     from mjxrl import navigate, primitives
     from planners import grid_vi
 
     lib = primitives.load(args.variant)
-    batch = runs * 8  # `runs` in lockstep; most plans have at most 8 transitions, a longer episode takes two calls
+    batch = runs * 16  # `runs` in lockstep; a delivery is about 14 transitions, so one call holds an episode
     mover = navigate.cell_mover(
         office.map, lib.env, lib.act, grid_vi.GridConfig(), batch, args.max_primitives, office.radius, args.noise
     )

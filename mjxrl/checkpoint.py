@@ -42,12 +42,17 @@ class Checkpointer:
         for step in reversed(self.steps()):
             if at_most is not None and step > at_most:
                 continue
-            target = _pack(jax.tree.map(_here, template))
-            args = ocp.args.Composite(state=ocp.args.StandardRestore(target), meta=ocp.args.JsonRestore())
-            try:
-                restored = self._manager.restore(step, args=args)
-            except Exception as e:  # a partial or corrupt checkpoint: fall back to the previous one
-                why = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+            restored, why = None, None
+            # as saved first (a sharded state back onto its devices); failing that, onto this process'
+            # device (a checkpoint written on a GPU, read on a CPU)
+            for target in (template, jax.tree.map(_here, template)):
+                args = ocp.args.Composite(state=ocp.args.StandardRestore(_pack(target)), meta=ocp.args.JsonRestore())
+                try:
+                    restored = self._manager.restore(step, args=args)
+                    break
+                except Exception as e:  # a partial or corrupt checkpoint: fall back to the previous one
+                    why = why or (str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__)
+            if restored is None:
                 log.warning("checkpoint %d in %s is unreadable (%s); trying an older one", step, self.directory, why)
                 continue
             return _unpack(template, restored.state), restored.meta, step
@@ -80,8 +85,8 @@ def _here(leaf: Any) -> Any:
     """A shape-only leaf placed on this process' first device. Without a placement orbax restores each
     array onto the devices it was saved from, so a checkpoint written on a GPU would not read on a CPU."""
     if isinstance(leaf, jax.ShapeDtypeStruct) and leaf.sharding is None:
-        here = jax.sharding.SingleDeviceSharding(jax.devices()[0])
-        return jax.ShapeDtypeStruct(leaf.shape, leaf.dtype, sharding=here)
+        here = jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
+        return jax.ShapeDtypeStruct(leaf.shape, leaf.dtype, sharding=here, weak_type=leaf.weak_type)
     return leaf
 
 

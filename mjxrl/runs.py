@@ -139,8 +139,13 @@ def _flat(d: dict, prefix: str = "") -> dict:
 
 
 def check_resumable(saved: dict, cfg: config.Config) -> None:
-    """Refuse (one line, the first key that differs) to continue a run saved with `saved` under `cfg`."""
+    """Refuse (one line, the first key that differs) to continue a run saved with `saved` under `cfg`.
+    A key the saved config lacks (one added since it was written) reads as its default."""
     now, then = _flat(cfg.to_dict()), _flat(saved)
+    try:
+        then = {**_flat(config.from_saved(saved, Path(cfg.run_dir)).to_dict()), **then}
+    except (config.ConfigError, KeyError, TypeError, ValueError):  # not readable as a config: compare as saved
+        pass
     for key in dict.fromkeys([*then, *now]):
         if key in RESUMABLE:
             continue

@@ -115,11 +115,15 @@ class Office:
         cells = [tuple(c) for c in self.doors[door]["cells"]]
         r, c = cells[len(cells) // 2]
         target = self.rooms[room]
-        horizontal = len({row for row, _ in cells}) == 1
+        h, w = self.map.occupied.shape
+        if len(cells) > 1:
+            horizontal = len({row for row, _ in cells}) == 1
+        else:  # a one-cell door: in a horizontal wall when walls lie left and right of it
+            horizontal = all(0 <= cc < w and self.map.occupied[r, cc] for cc in (c - 1, c + 1))
         normal = (int(np.sign(target[0] - r)), 0) if horizontal else (0, int(np.sign(target[1] - c)))
         for k in (1, 2, 3):
             o = (r + k * normal[0], c + k * normal[1])
-            if normal != (0, 0) and not self.blocked[o]:
+            if normal != (0, 0) and 0 <= o[0] < h and 0 <= o[1] < w and not self.blocked[o]:
                 return o
         raise ValueError(f"door {door} of {self.path} leaves no room for the base ({self.radius} m) on {room}'s side")
 

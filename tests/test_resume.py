@@ -187,3 +187,19 @@ def test_a_checkpoint_saved_on_other_devices_restores_here(tmp_path):
     assert step == 5 and meta == {"where": "device 3"}
     np.testing.assert_array_equal(restored["w"], np.arange(6.0).reshape(2, 3))
     assert int(restored["n"]) == 7 and restored["w"].devices() == {jax.devices()[0]}
+
+
+def test_a_key_added_since_a_run_was_saved_reads_as_its_default(tmp_path):
+    """A run saved before `algo.state_dependent_std` existed resumes under the default (False) and is
+    refused under another value."""
+    from mjxrl import config, runs
+
+    cfg = config.load(["env=omni_primitive", "algo=ppo", f"hydra.run.dir={tmp_path}"])
+    saved = cfg.to_dict()
+    del saved["algo"]["state_dependent_std"]
+    runs.check_resumable(saved, cfg)
+    changed = config.load(
+        ["env=omni_primitive", "algo=ppo", "algo.state_dependent_std=true", f"hydra.run.dir={tmp_path}"]
+    )
+    with pytest.raises(config.ConfigError, match="algo.state_dependent_std=False, not True"):
+        runs.check_resumable(saved, changed)

@@ -1,6 +1,7 @@
 # TMP-RL office domain (planners/tmp_rl.py): rooms (a representative cell each), doors (their three
-# the two rooms they join, the probability that they are open), corridor crowds (the largest factor on
-# the time of crossing), the wait at a closed door, and the time of one movement primitive.
+# cells, 0.75 m for the base's 0.185 m disc; the two rooms they join; the probability that they are
+# open), corridor crowds (the largest factor on the time of crossing), the wait at a closed door, and
+# the time of one movement primitive.
 map: office_tmp.txt
 rooms:
   r1: [6, 6]
