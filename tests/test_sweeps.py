@@ -126,7 +126,7 @@ def test_reproduce_refuses_bad_input_in_one_line(tmp_path, capsys):
     from mjxrl import reproduce
 
     assert reproduce.main(["table=nope"]) == 2
-    assert "unknown table 'nope'; tables: primitives, safety, smoothness" in capsys.readouterr().err
+    assert "unknown table 'nope'; tables: primitives, primitives_noise, safety, smoothness" in capsys.readouterr().err
     bad = tmp_path / "bad.yaml"
     bad.write_text(TABLE.format(train="algo.num_envz=4"))
     assert reproduce.main([f"table={bad}", "scale=smoke", f"runs={tmp_path}"]) == 2
@@ -139,7 +139,7 @@ def test_reproduce_refuses_bad_input_in_one_line(tmp_path, capsys):
 def test_the_shipped_tables_load_and_group_as_their_comments_say(tmp_path):
     from mjxrl import reproduce
 
-    expected = {"safety": (72, 24), "smoothness": (144, 4), "primitives": (9, 3)}
+    expected = {"safety": (72, 24), "smoothness": (144, 4), "primitives": (9, 3), "primitives_noise": (6, 2)}
     for name, (n_cells, n_programs) in expected.items():
         table = reproduce.load_table(name)
         cs = reproduce.cells(table, name, "gpu", tmp_path)
