@@ -23,13 +23,14 @@ class MLP(nn.Module):
     hidden: Sequence[int]
     out: int
     activation: str = "relu"
+    out_init: Callable = nn.initializers.lecun_normal()  # the last layer's kernel (flax's default)
 
     @nn.compact
     def __call__(self, x: jax.Array) -> jax.Array:
         act = ACTIVATIONS[self.activation]
         for width in self.hidden:
             x = act(nn.Dense(width)(x))
-        return nn.Dense(self.out)(x)
+        return nn.Dense(self.out, kernel_init=self.out_init)(x)
 
 
 class QEnsemble(nn.Module):
@@ -100,11 +101,8 @@ class GaussianPolicy(nn.Module):
     def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
         mean = MLP(self.hidden, self.action_size, self.activation)(obs)
         if self.state_dependent_std:
-            act, x = ACTIVATIONS[self.activation], obs
-            for i, width in enumerate(self.hidden):
-                x = act(nn.Dense(width, name=f"std_hidden_{i}")(x))
-            zero = nn.initializers.zeros
-            log_std = self.init_log_std + nn.Dense(self.action_size, kernel_init=zero, name="std_out")(x)
+            noise = MLP(self.hidden, self.action_size, self.activation, nn.initializers.zeros, name="std")
+            log_std = self.init_log_std + noise(obs)
         else:
             log_std = self.param("log_std", nn.initializers.constant(self.init_log_std), (self.action_size,))
         return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)

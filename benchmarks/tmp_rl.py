@@ -150,7 +150,9 @@ def main() -> None:
     figures["tmp_rl_ends_cheapest"] = bool(
         figures["tmp_rl_final_cost"] <= min(figures["tmp_final_cost"], figures["tp_rl_final_cost"])
     )
-    moves = sum(tally[k] for k in ("success", "collision", "stuck", "timeout"))
+    from mjxrl.navigate import OUTCOMES
+
+    moves = sum(tally[k] for k in OUTCOMES)
     record = header(args.name)
     record.update(
         runs=args.runs,
@@ -164,7 +166,7 @@ def main() -> None:
             "failure_s": args.failure_s,
             "max_primitives": args.max_primitives,
             "moves": moves,
-            "outcomes": {k: tally[k] for k in ("success", "collision", "stuck", "timeout")},
+            "outcomes": {k: tally[k] for k in OUTCOMES},
             "move_success_rate": tally["success"] / max(1, moves),
             # moves whose primitives differ from their grid trajectory's (the grid simulator's time)
             "moves_longer_than_grid": tally["more_primitives_than_grid"],

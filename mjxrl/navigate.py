@@ -202,6 +202,9 @@ def _standing_cell(m: maps.Map, blocked: np.ndarray, xy) -> tuple[int, int]:
     return min(near)[1] if near else (r, c)
 
 
+OUTCOMES = ("success", "collision", "stuck", "timeout")  # how a run ends
+
+
 def make_executor(env, act, payload=None):
     """Jitted: (primitive [B], pose [B, 3], goal [B, 3]) -> (final pose [B, 3], poses per control step [B, T, 3]);
     with `payload` (mass, x, y) the base carries it in the physics (observed by a conditioned policy)."""
@@ -331,7 +334,7 @@ def navigate(
     return {
         "runs": n,
         "success_rate": float(ok.mean()),
-        "outcomes": {k: int((status == k).sum()) for k in ("success", "collision", "stuck", "timeout")},
+        "outcomes": {k: int((status == k).sum()) for k in OUTCOMES},
         "time_to_goal_s": float(np.mean([record[i]["time_to_goal_s"] for i in np.nonzero(ok)[0]]))
         if ok.any()
         else None,

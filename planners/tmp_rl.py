@@ -169,6 +169,10 @@ class Office:
             out[(loc, action, nxt)] = {"primitives": len(moves), "path": path}
         return out
 
+    def grid_seconds(self, edge) -> float:
+        """The motion time of `edge` on the grid: its trajectory's primitives x `seconds_per_primitive`."""
+        return self.motion[edge]["primitives"] * self.seconds_per_primitive
+
     def execute(
         self, plan: list[tuple], rng: np.random.Generator, p_open: dict | None = None, motion=None
     ) -> list[float]:
@@ -178,10 +182,7 @@ class Office:
         p_open = p_open or self.p_open
         out = []
         for i, (loc, action, nxt) in enumerate(plan):
-            if motion is None:
-                seconds = self.motion[(loc, action, nxt)]["primitives"] * self.seconds_per_primitive
-            else:
-                seconds = float(motion[i])
+            seconds = self.grid_seconds((loc, action, nxt)) if motion is None else float(motion[i])
             room = self.room_of(loc)
             if action[0] != "through" and room in self.crowds:
                 seconds *= rng.uniform(1.0, self.crowds[room])
@@ -193,7 +194,7 @@ class Office:
     def expected_seconds(self, edge, p_open: dict | None = None) -> float:
         p_open = p_open or self.p_open
         loc, action, _ = edge
-        seconds = self.motion[edge]["primitives"] * self.seconds_per_primitive
+        seconds = self.grid_seconds(edge)
         if action[0] != "through" and self.room_of(loc) in self.crowds:
             seconds *= (1.0 + self.crowds[self.room_of(loc)]) / 2.0
         if action[0] == "through":
@@ -298,7 +299,7 @@ class Learner:
         self.rho[key] = (1 - self.cfg.beta) * rho_old + self.cfg.beta * (reward + nxt - cur)
 
     def motion_reward(self, edge) -> float:
-        return -self.office.motion[edge]["primitives"] * self.office.seconds_per_primitive
+        return -self.office.grid_seconds(edge)
 
     def costs(self) -> tuple[dict, int]:
         """Integer costs (deciseconds) per edge for the planner, and the default for edges without one."""
