@@ -51,6 +51,11 @@ class PPOConfig:
     # the policy's noise from the observation (a second MLP) instead of one vector for every state;
     # see networks.GaussianPolicy
     state_dependent_std: bool = False
+    # > 0: a penalty on the policy's mean beyond [-bound, bound] (`bound_loss`, rl_games' bounds loss).
+    # The env clips actions to [-1, 1]; a mean far past that samples only clipped actions, which all
+    # act alike, so the surrogate gives it no way back and its state's action is stuck at the bound
+    bound_coef: float = 0.0
+    bound: float = 1.1
     num_chunks: int = 20
 
     def __post_init__(self):
@@ -69,6 +74,8 @@ class PPOConfig:
             raise ValueError("algo.clip_epsilon, algo.learning_rate and algo.max_grad_norm must be > 0")
         if self.desired_kl < 0:
             raise ValueError(f"algo.desired_kl must be >= 0 (0: a fixed learning rate), got {self.desired_kl!r}")
+        if self.bound_coef < 0 or self.bound <= 0:
+            raise ValueError(f"algo.bound_coef must be >= 0 and algo.bound > 0, got {(self.bound_coef, self.bound)!r}")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -133,6 +140,11 @@ def value_loss(v: jax.Array, v_old: jax.Array, target: jax.Array, epsilon: float
         v_clipped = v_old + jnp.clip(v - v_old, -epsilon, epsilon)
         loss = jnp.maximum(loss, (v_clipped - target) ** 2)
     return 0.5 * jnp.mean(loss)
+
+
+def bound_loss(mean: jax.Array, bound: float) -> jax.Array:
+    """mean over samples of sum_a max(|mean_a| - bound, 0)^2: zero inside the bound."""
+    return jnp.mean(jnp.sum(jnp.maximum(jnp.abs(mean) - bound, 0.0) ** 2, axis=-1))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -200,7 +212,11 @@ def _loss(params: Params, setup: _Setup, batch: Rollout, advantage, target):
     v_loss = value_loss(v, batch.value, target, cfg.clip_epsilon if cfg.clip_value else None)
     entropy = jnp.mean(networks.gaussian_entropy(log_std))
     total = policy_loss + cfg.value_coef * v_loss - cfg.entropy_coef * entropy
+    beyond = bound_loss(mean, cfg.bound)
+    if cfg.bound_coef > 0:
+        total = total + cfg.bound_coef * beyond
     return total, {
+        "bound_loss": beyond,
         "policy_loss": policy_loss,
         "value_loss": v_loss,
         "entropy": entropy,

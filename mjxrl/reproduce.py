@@ -10,8 +10,10 @@ compiled program (`mjxrl.sweeps`). A trained cell is evaluated by its env's prot
 evaluated cell `<out>/<table>[_<scale>].json` and `.md` are rewritten (the gpu scale's files carry no
 suffix), with a learning-curve figure `<table>[_<scale>]_curves.png` (mean and band over seeds).
 
-`time_limit=S` stops at the first chunk boundary after S seconds, every running cell saved; the same
-command again continues every cell from its checkpoints and skips the cells already evaluated.
+`rows=A,B` trains and reports only those rows (their cells keep their run directories, so a table
+can be run a row at a time). `time_limit=S` stops at the first chunk boundary after S seconds, every
+running cell saved; the same command again continues every cell from its checkpoints and skips the
+cells already evaluated.
 """
 
 import dataclasses
@@ -82,6 +84,7 @@ class ReproduceArgs:
     table: str = cli.required("NAME")  # a table of configs/table/ (safety, smoothness, primitives) or a .yaml file
     scale: str = "gpu"  # gpu | cpu | smoke: the budgets and sizes of the table's scale
     time_limit: float | None = None  # seconds; stop after saving at a chunk boundary (run again to go on)
+    rows: tuple[str, ...] = ()  # only these rows of the table (comma-separated; none: every row)
     runs: Path = Path("runs")  # root of the cells' run directories
     out: Path = Path("benchmarks/results")  # where the table's JSON, markdown and figure go
 
@@ -114,13 +117,18 @@ def load_table(name: str) -> dict:
     return table
 
 
-def cells(table: dict, name: str, scale: str, root: Path) -> list[Cell]:
-    """Every cell of the table at `scale`, each config loaded and checked (nothing runs before all are)."""
+def cells(table: dict, name: str, scale: str, root: Path, only: tuple[str, ...] = ()) -> list[Cell]:
+    """Every cell of the table at `scale` (of the rows `only`, when given), each config loaded and
+    checked (nothing runs before all are)."""
     if scale not in table["scales"]:
         raise UsageError(f"table {name} has no scale {scale!r}; it has: {', '.join(table['scales'])}")
     s = table["scales"][scale]
     envs, algos, seeds = s.get("envs", table["envs"]), s.get("algos", table["algos"]), s.get("seeds", table["seeds"])
     rows = s.get("rows", table["rows"])
+    unknown = [r for r in only if r not in rows]
+    if unknown:
+        raise UsageError(f"table {name} ({scale}) has no row {unknown[0]!r}; its rows: {', '.join(rows)}")
+    rows = {r: v for r, v in rows.items() if not only or r in only}
     out = []
     for env in envs:
         for algo in algos:
@@ -218,7 +226,7 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
     console = console or Console(stderr=True)
     table = load_table(args.table)
     table_name = table.get("name", Path(args.table).stem)
-    todo = cells(table, table_name, args.scale, args.runs)
+    todo = cells(table, table_name, args.scale, args.runs, args.rows)
     scale = table["scales"][args.scale]
     settings = scale.get("evaluate", {})
     try:

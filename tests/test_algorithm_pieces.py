@@ -176,3 +176,16 @@ def test_state_dependent_std_starts_at_its_init_and_learns_per_state():
     shared = networks.GaussianPolicy((16,), 3, "relu", init_log_std=-0.5)
     assert policy.apply(params, obs)[1].shape == (64, 3)
     assert shared.apply(shared.init(jax.random.PRNGKey(1), obs), obs)[1].shape == (3,)
+
+
+def test_bound_loss_is_zero_inside_and_pulls_a_saturated_mean_back():
+    """By hand: means (0.5, -1.1, 1.6) and (2.1, 0, -3.1) beyond 1.1 by (0, 0, 0.5) and (1.0, 0, 2.0):
+    mean over the two samples of 0.25 and 5.0 = 2.625. Its gradient points each mean past the bound
+    back toward it (2 (|m| - b) sign(m) / n) and is zero inside."""
+    mean = jnp.asarray([[0.5, -1.1, 1.6], [2.1, 0.0, -3.1]])
+    assert float(ppo.bound_loss(mean, 1.1)) == pytest.approx(2.625, rel=1e-6)
+    grad = np.asarray(jax.grad(ppo.bound_loss)(mean, 1.1))
+    np.testing.assert_allclose(grad, [[0.0, 0.0, 0.5], [1.0, 0.0, -2.0]], rtol=1e-6)
+    assert float(ppo.bound_loss(mean * 0.5, 2.0)) == 0.0
+    with pytest.raises(ValueError, match="bound_coef"):
+        ppo.PPOConfig(bound_coef=-1.0)

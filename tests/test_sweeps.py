@@ -134,15 +134,21 @@ def test_reproduce_refuses_bad_input_in_one_line(tmp_path, capsys):
     assert len(err) == 1 and "cell panda/sac/ours/seed0" in err[0] and "num_envz" in err[0], err
     assert reproduce.main(["table=safety", "scale=huge"]) == 2
     assert "scale must be one of gpu, cpu, smoke" in capsys.readouterr().err
+    assert reproduce.main(["table=primitives", "rows=no_payload,heavy"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["error: table primitives (gpu) has no row 'heavy'; its rows: no_payload, payload, conditioned"], err
 
 
 def test_the_shipped_tables_load_and_group_as_their_comments_say(tmp_path):
     from mjxrl import reproduce
 
-    expected = {"safety": (72, 24), "smoothness": (144, 4), "primitives": (9, 3), "primitives_noise": (6, 2)}
+    expected = {"safety": (72, 24), "smoothness": (144, 4), "primitives": (9, 3), "primitives_noise": (12, 4)}
     for name, (n_cells, n_programs) in expected.items():
         table = reproduce.load_table(name)
         cs = reproduce.cells(table, name, "gpu", tmp_path)
         assert (len(cs), len(sweeps.plan([c.cfg for c in cs]))) == (n_cells, n_programs), name
     prim = reproduce.cells(reproduce.load_table("primitives"), "primitives", "gpu", tmp_path)
+    one = reproduce.cells(reproduce.load_table("primitives"), "primitives", "gpu", tmp_path, ("payload",))
+    assert [(c.row, c.seed) for c in one] == [("payload", 0), ("payload", 1), ("payload", 2)]
+    assert one[0].cfg.run_dir == prim[3].cfg.run_dir  # the row's cells keep their directories
     assert {c.row: c.cfg.env.payload_max for c in prim} == {"no_payload": 0.0, "payload": 0.0, "conditioned": 5.0}

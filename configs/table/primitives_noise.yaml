@@ -1,13 +1,18 @@
 # An experiment beside the primitives table (configs/table/primitives.yaml), its no_payload row with
-# the policy's noise per state: one shared noise vector shrinks for all eight primitives once six are
-# precise, and the other two stop exploring (benchmarks/README.md, the primitives on the GPU).
-#   python -m mjxrl.reproduce table=primitives_noise [time_limit=SECONDS]
-# Two rows, each its own program (they differ in the algorithm's settings), three seeds each.
+# the policy's exploration mended. At 32 M steps the two failing 25 cm primitives are a bang-bang limit
+# cycle whose means lie at 1.5-2.0 (past the env's clip at 1, where every sample acts alike and the
+# surrogate has no gradient), and one shared noise vector (std 0.03) has shrunk for all eight
+# (benchmarks/README.md, the primitives on the GPU).
+#   python -m mjxrl.reproduce table=primitives_noise [rows=explore] [time_limit=SECONDS]
+# Each row is its own program (they differ in the algorithm's settings), three seeds each.
 paper: primitives
 envs: [omni_primitive]
 algos: [ppo]
 seeds: [0, 1, 2]
 rows:
+  explore: [env.precision_c=0.03, env.start_noise=0.02, algo.state_dependent_std=true, algo.entropy_coef=0.001,
+            algo.bound_coef=0.01]
+  bound_entropy: [env.precision_c=0.03, env.start_noise=0.02, algo.entropy_coef=0.001, algo.bound_coef=0.01]
   state_std: [env.precision_c=0.03, env.start_noise=0.02, algo.state_dependent_std=true]
   state_std_entropy: [env.precision_c=0.03, env.start_noise=0.02, algo.state_dependent_std=true, algo.entropy_coef=0.001]
 scales:
