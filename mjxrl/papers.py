@@ -4,14 +4,15 @@ The thesis: panda-arm-rl-vs-planners-thesis (CoppeliaSim, stable-baselines3). Th
 hrl-omni-robot-navigation (PILCO on a Festo Robotino).
 """
 
-# Thesis, Tables 5.4 and 5.5 (rho_find, rho_collide). In its last two rows (TD3 and SAC on two
-# variable poles) the columns are evidently swapped (a rho_find above 1); they are shown as printed.
+# Thesis, Tables 5.4 and 5.5 (rho_find, rho_collide). Its last two rows (TD3 and SAC on two variable
+# poles) print the columns swapped (rho_find 24.784 and 26.491, a fraction above 1; the text: "all
+# three algorithms failed"); they are read here in the table's column order, rho_find first.
 THESIS_SAFETY = {
     "panda_cuboid": {"ddpg": (1.0, 0.119), "td3": (1.0, 0.178), "sac": (1.0, 0.236)},
     "panda_pole": {"ddpg": (0.291, 5.837), "td3": (0.279, 5.578), "sac": (0.016, 6.902)},
     "panda_wall": {"ddpg": (0.251, 14.654), "td3": (0.035, 14.592), "sac": (0.287, 12.473)},
     "panda_stick": {"ddpg": (0.073, 7.795), "td3": (0.077, 6.435), "sac": (0.213, 11.192)},
-    "panda_poles": {"ddpg": (0.045, 21.144), "td3": (24.784, 0.141), "sac": (26.491, 0.085)},
+    "panda_poles": {"ddpg": (0.045, 21.144), "td3": (0.141, 24.784), "sac": (0.085, 26.491)},
 }
 
 
