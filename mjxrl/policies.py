@@ -69,6 +69,14 @@ def save(run_dir: Path, out_dir: Path, seed_index: int = 0) -> Path:
 
 def load(bundle: Path) -> Policy:
     """The policy of a bundle written by `save`; ConfigError (one line) when it is not one."""
+    cfg, env, learner, state, env_steps = load_state(bundle)
+    act = jax.jit(lambda obs: learner.policy(state, obs))
+    return Policy(cfg, env, act, env_steps)
+
+
+def load_state(bundle: Path) -> runs.Run:
+    """(cfg, env, learner, state, env_steps) of a bundle: its training state with the leaves the policy
+    reads filled in (every other leaf zero)."""
     bundle = Path(bundle)
     for name in ("config.yaml", "policy.npz", "meta.json"):
         if not (bundle / name).is_file():
@@ -87,5 +95,4 @@ def load(bundle: Path) -> Policy:
         filled.append(jnp.asarray(value) if value is not None else jnp.zeros(leaf.shape, leaf.dtype))
     state = jax.tree.unflatten(treedef, filled)
     meta = json.loads((bundle / "meta.json").read_text())
-    act = jax.jit(lambda obs: learner.policy(state, obs))
-    return Policy(cfg, env, act, int(meta["env_steps"]))
+    return runs.Run(cfg, env, learner, state, int(meta["env_steps"]))
