@@ -67,6 +67,13 @@ def build(cfg: config.Config, check: bool = True):
     return env, learner
 
 
+def commit(tree):
+    """`tree` committed to this process' first local device. A fresh state's arrays are uncommitted
+    and a restored one's committed; XLA writes that into the program, so without this a resumed run
+    misses the persistent compilation cache and compiles its training chunk and evaluation again."""
+    return jax.device_put(tree, jax.local_devices()[0])
+
+
 class Program:
     """The compiled pieces of one run: for one seed, or vmapped over `seeds` independent seeds."""
 
@@ -77,9 +84,9 @@ class Program:
         self.mesh, self.batch_sizes = mesh, set(batch_sizes)
 
     def place(self, state):
-        """The state on the mesh (split along its batch axes), or as it is on one device."""
+        """The state on the mesh (split along its batch axes), or committed to this process' device."""
         if self.mesh is None:
-            return state
+            return commit(state)
         return jax.device_put(state, distributed.shardings(state, self.mesh, self.batch_sizes))
 
     def keys(self, seed: int) -> jax.Array:

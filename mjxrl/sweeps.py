@@ -178,9 +178,9 @@ def _start(group: Group, checkpointers: list[Checkpointer], console: Console):
             steps = {s for _, s in parts}
             if len(steps) == 1:
                 console.print(f"resumed {len(cfgs)} cell(s) from their checkpoints at {steps.pop():,} env steps")
-                return jax.tree.map(lambda *xs: jnp.stack(xs), *[s for s, _ in parts]), True
+                return runs.commit(jax.tree.map(lambda *xs: jnp.stack(xs), *[s for s, _ in parts])), True
     console.print(f"initialising {len(cfgs)} cell(s) (compiling the reset) ...", highlight=False)
-    return jax.block_until_ready(group.init()), False
+    return runs.commit(jax.block_until_ready(group.init())), False
 
 
 def train_group(cfgs: list[config.Config], deadline: float = float("inf"), console: Console | None = None) -> list:
