@@ -1,6 +1,7 @@
 """Shared, compiled-once pieces of the test suite."""
 
 import atexit
+import fcntl
 import os
 import shutil
 import tempfile
@@ -72,13 +73,29 @@ def tiny_omni_overrides() -> list[str]:
     return list(TINY_OMNI)
 
 
+def _shared_run(tmp_path_factory, name, overrides):
+    """A run trained once for the whole test run: the workers of pytest-xdist share one directory (the
+    first to take the lock trains it, the others wait and read it), so it is not trained per worker."""
+    if "PYTEST_XDIST_WORKER" not in os.environ:
+        return _train(tmp_path_factory.mktemp(name), overrides)
+    root = tmp_path_factory.getbasetemp().parent  # this test run's, above every worker's own
+    run_dir, done = root / name, root / f"{name}.done"
+    with open(root / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not done.is_file():
+            shutil.rmtree(run_dir, ignore_errors=True)  # a worker that failed mid-way left it
+            _train(run_dir, overrides)
+            done.touch()
+    return run_dir
+
+
 @pytest.fixture(scope="session")
 def tiny_omni_run(tmp_path_factory):
-    """A PPO run on env=omni_primitive of 160 steps (two chunks), trained once per session."""
-    return _train(tmp_path_factory.mktemp("omni_run"), TINY_OMNI)
+    """A PPO run on env=omni_primitive of 160 steps (two chunks), trained once per test run."""
+    return _shared_run(tmp_path_factory, "omni_run", TINY_OMNI)
 
 
 @pytest.fixture(scope="session")
 def tiny_panda_run(tmp_path_factory):
-    """A SAC run on env=panda of 64 steps (two chunks), trained once per session."""
-    return _train(tmp_path_factory.mktemp("panda_run"), TINY_PANDA)
+    """A SAC run on env=panda of 64 steps (two chunks), trained once per test run."""
+    return _shared_run(tmp_path_factory, "panda_run", TINY_PANDA)
