@@ -10,6 +10,7 @@ The policy acts deterministically. A collision is a step in collision under the 
 model (`robots.collision`); with `env.collision_ends` (the default) an episode has at most one.
 """
 
+import dataclasses
 from collections.abc import Callable
 from typing import Any
 
@@ -35,18 +36,36 @@ def configurations(env, seed: int, n: int, repeats: int) -> tuple[dict, jax.Arra
     return jax.jit(jax.vmap(env.sample_problem))(problem_keys), start_keys
 
 
+_RUNNERS: dict = {}  # one jitted episode runner per env config less its traceable fields
+
+
 def runner(env, act: Callable):
     """Jitted (problems [B], start keys [B]) -> final metrics [B] of one deterministic episode each.
 
     `act` goes in as an argument (`episodes.as_argument`): a policy carrying its weights as a
-    `jax.tree_util.Partial` compiles once for every run of its shapes."""
+    `jax.tree_util.Partial` compiles once for every run of its shapes. So do the env's traceable
+    fields (`Task.traceable`: max_speed, reward, ...): the cells of a table that differ only in
+    those share one compiled runner."""
+    config = env.config
+    values = {f: jnp.asarray(env.encode(f, getattr(config, f))) for f in env.traceable}
+    try:
+        key = (type(env), dataclasses.replace(config, **{f: getattr(type(config)(), f) for f in env.traceable}))
+        hash(key)
+    except (TypeError, ValueError):  # a config that is not a plain dataclass: a runner of its own
+        key = None
+    jitted = _RUNNERS.get(key) if key is not None else None
+    if jitted is None:
 
-    def run(problems, keys, act):
-        state = jax.vmap(env.reset_to)(problems, keys)
-        return episodes.run(env, lambda obs, _: act(obs), state, keys[0], env.episode_length)[0]
+        def run(problems, keys, act, values):
+            e = env.with_values(values)
+            state = jax.vmap(e.reset_to)(problems, keys)
+            return episodes.run(e, lambda obs, _: act(obs), state, keys[0], e.episode_length)[0]
 
-    jitted, act = jax.jit(run), episodes.as_argument(act)
-    return lambda problems, keys: jitted(problems, keys, act)
+        jitted = jax.jit(run)
+        if key is not None:
+            _RUNNERS[key] = jitted
+    act = episodes.as_argument(act)
+    return lambda problems, keys: jitted(problems, keys, act, values)
 
 
 def run_problems(run, problems: dict, start_keys: jax.Array, size: int, progress=None) -> dict:
