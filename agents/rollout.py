@@ -41,29 +41,31 @@ def auto_reset(env: Env, state: State, key: jax.Array) -> State:
 
     For 64 environments or more, only `reset_slots(B)` = B / 8 fresh states are drawn per step and
     scattered into the finished environments; on a step where more than that many finished (all
-    episodes timing out together, say), all B are drawn instead. Either way each finished episode
-    gets its own fresh state, at an eighth of the cost on most steps.
+    episodes timing out together, say), further rounds of B / 8 are drawn until every finished one
+    has its own. The reset is traced once, inside that loop: it is the larger part of a rollout
+    step's program after the physics, and a branch for each case compiled it twice.
     """
     done = state.done > 0
     num_envs = done.shape[0]
     slots = reset_slots(num_envs)
-
-    def every(_):
+    parts = (state.pipeline_state, state.obs, state.info)
+    if slots >= num_envs:
         fresh = reset(env, key, num_envs)
         pick = lambda new, old: _select(done, new, old)  # noqa: E731
-        return jax.tree.map(pick, (fresh.pipeline_state, fresh.obs, fresh.info), parts)
+        pipeline_state, obs, info = jax.tree.map(pick, (fresh.pipeline_state, fresh.obs, fresh.info), parts)
+        return state.replace(pipeline_state=pipeline_state, obs=obs, info=info)
 
-    def some(_):
-        (index,) = jnp.nonzero(done, size=slots, fill_value=num_envs)  # num_envs: dropped below
-        fresh = reset(env, key, slots)
+    rounds = -(-num_envs // slots)
+    (order,) = jnp.nonzero(done, size=rounds * slots, fill_value=num_envs)  # num_envs: dropped below
+
+    def draw(i, parts):  # round i fills the finished envs order[i * slots : (i + 1) * slots]
+        index = jax.lax.dynamic_slice(order, (i * slots,), (slots,))
+        fresh = reset(env, jnp.where(i == 0, key, jax.random.fold_in(key, i)), slots)
         put = lambda new, old: old.at[index].set(new, mode="drop")  # noqa: E731
         return jax.tree.map(put, (fresh.pipeline_state, fresh.obs, fresh.info), parts)
 
-    parts = (state.pipeline_state, state.obs, state.info)
-    if slots >= num_envs:
-        pipeline_state, obs, info = every(None)
-    else:
-        pipeline_state, obs, info = jax.lax.cond(jnp.sum(done) > slots, every, some, None)
+    needed = (jnp.sum(done) + slots - 1) // slots
+    pipeline_state, obs, info = jax.lax.fori_loop(0, jnp.maximum(needed, 1), draw, parts)
     return state.replace(pipeline_state=pipeline_state, obs=obs, info=info)
 
 

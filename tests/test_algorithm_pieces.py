@@ -104,6 +104,16 @@ def test_compact_auto_reset_gives_every_finished_env_its_own_fresh_state():
         assert len(np.unique(fresh.round(6), axis=0)) == len(fresh)  # no two share a fresh state
     assert rollout.reset_slots(batch) == 16 and rollout.reset_slots(32) == 32
 
+    traced = []  # the reset is traced once into the program (it is its largest piece after the physics)
+
+    class Counting(PandaReach):
+        def reset(self, rng):
+            traced.append(1)
+            return super().reset(rng)
+
+    jax.make_jaxpr(lambda s, k: rollout.auto_reset(Counting(ReachConfig()), s, k))(state, jax.random.PRNGKey(1))
+    assert len(traced) == 1
+
 
 def test_kl_estimate_matches_the_gaussians_closed_form():
     rng = np.random.default_rng(0)
