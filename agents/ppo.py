@@ -299,16 +299,18 @@ def _train_chunk(setup: _Setup, ts: TrainState, iterations: int) -> tuple[TrainS
     return ts, rollout.summarise(metrics)
 
 
+def _mean(setup: _Setup, ts: TrainState, obs: jax.Array) -> jax.Array:
+    return setup.policy.apply(ts.params.policy, _observe(setup, ts.obs_stats, obs))[0]
+
+
 def _policy(setup: _Setup, ts: TrainState, obs: jax.Array) -> jax.Array:
-    mean, _ = setup.policy.apply(ts.params.policy, _observe(setup, ts.obs_stats, obs))
-    return jnp.clip(mean, -1.0, 1.0)
+    return jnp.clip(_mean(setup, ts, obs), -1.0, 1.0)
 
 
 def unclipped_policy(learner: Learner, ts: TrainState, obs: jax.Array) -> jax.Array:
     """The policy's mean before `Learner.policy` clips it to [-1, 1] (a mean far past the bound acts as
     the bound, and its samples give the surrogate no gradient back; see `bound_coef`)."""
-    setup = learner.policy.args[0]
-    return setup.policy.apply(ts.params.policy, _observe(setup, ts.obs_stats, obs))[0]
+    return _mean(learner.policy.args[0], ts, obs)
 
 
 def make(cfg: PPOConfig, env: Env, network: str = "default") -> Learner:
