@@ -235,6 +235,9 @@ def point_distance(p: jax.Array, obstacles: Obstacles) -> jax.Array:
 # The robot against obstacles and itself.
 
 
+# The two checks are jitted so that a process traces each once per shape, however many programs
+# (a training chunk, evaluations, planners) contain them; inside a jitted program XLA inlines them.
+@jax.jit
 def obstacle_distances(q: jax.Array, obstacles: Obstacles) -> jax.Array:
     """Signed distance [S] of each robot sphere to the nearest obstacle (the floor only for frames >= 1)."""
     spheres = robot_spheres()
@@ -247,6 +250,7 @@ def obstacle_distances(q: jax.Array, obstacles: Obstacles) -> jax.Array:
     return d - radius
 
 
+@jax.jit
 def self_distances(q: jax.Array) -> jax.Array:
     """Signed distance [P] of each checked self-collision capsule pair (`robot_spheres().self_pairs`)."""
     model = robot_spheres()

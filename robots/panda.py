@@ -139,6 +139,7 @@ def rotation_to_quat(r: jax.Array) -> jax.Array:
     return quat * jnp.where(quat[0] < 0, -1.0, 1.0)
 
 
+@jax.jit  # traced once per shape in a process, whatever programs contain it
 def gripper_pose(q: jax.Array) -> Pose:
     """Pose of the fingertip centre (the gripper point g of the thesis) for joints `q: [7]`."""
     rot, pos = _chain(q)[-1]

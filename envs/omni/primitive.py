@@ -157,6 +157,9 @@ class OmniPrimitive(Task):
         self._goals = jnp.asarray([PRIMITIVES[n] for n in PRIMITIVES], jnp.float32)  # [8, 2]
         self._payload_body = self.mj_model.body("payload").id
         self._traction = np.array([self.mj_model.actuator(f"traction{i + 1}").id for i in range(3)])
+        # One control period's physics, jitted once per env, so that every program of a process
+        # that steps this env reuses its trace (it reads the model alone; a payload is an argument).
+        self._physics = jax.jit(self._wheel_physics)
 
     @property
     def observation_size(self) -> int:
@@ -283,7 +286,7 @@ class OmniPrimitive(Task):
             actuator_forcerange=self.sys.actuator_forcerange.at[self._traction].set(jnp.stack([-limit, limit], 1)),
         )
 
-    def _physics(self, data: mjx.Data, command: jax.Array, payload: jax.Array | None = None) -> mjx.Data:
+    def _wheel_physics(self, data: mjx.Data, command: jax.Array, payload: jax.Array | None = None) -> mjx.Data:
         ctrl = jnp.concatenate([command, jnp.zeros(self.mj_model.nu - 3)])
         data = data.replace(ctrl=ctrl)
         sys = self.model_with(payload)

@@ -153,6 +153,11 @@ class PandaReach(Task):
         self.sys = mjx.put_model(self.mj_model)
         self._data0 = mjx.make_data(self.mj_model)
         self._substeps = int(round(config.ctrl_dt / config.sim_dt))
+        # One control period's physics, jitted once per env: every program of a process that steps
+        # this env (a training chunk, the evaluations, a planner's check) reuses its trace. It reads
+        # only the model and ctrl_dt, none of the traceable fields, so `with_values` copies share it.
+        self._physics = jax.jit(self._servo_physics)
+        self._draw_from = jax.jit(self._draw_with)  # the same for a draw of `sample_problem`
 
     @property
     def _speed(self) -> jax.Array:
@@ -229,13 +234,16 @@ class PandaReach(Task):
 
     def _draw(self, key: jax.Array) -> tuple[dict, jax.Array]:
         """One draw of `sample_problem`: (configuration, whether it satisfies the scene)."""
+        return self._draw_from(key, jnp.asarray(self.config.target_range, jnp.float32))
+
+    def _draw_with(self, key: jax.Array, target_range: jax.Array) -> tuple[dict, jax.Array]:
         cfg = self.config
         key_obstacles, key_target = jax.random.split(key)
         obstacles, variables = self.scene.sample(key_obstacles)
         tries = min(self.COLLISION_TRIES, cfg.target_tries)
         draws = cfg.target_tries if self.scene.target_low is not None else tries
         offsets = jax.random.uniform(key_target, (draws, 7), minval=-1.0, maxval=1.0)
-        q_goal = jnp.clip(panda.HOME + offsets * cfg.target_range, panda.Q_MIN, panda.Q_MAX).astype(jnp.float32)
+        q_goal = jnp.clip(panda.HOME + offsets * target_range, panda.Q_MIN, panda.Q_MAX).astype(jnp.float32)
         targets = jax.vmap(lambda q: panda.gripper_pose(q).pos)(q_goal)
         inside = jnp.ones(draws, bool)
         if self.scene.target_low is not None:
@@ -342,7 +350,7 @@ class PandaReach(Task):
         m = self._metrics(new_info, success.astype(jnp.float32), info["target"], pose.pos)
         return state.replace(pipeline_state=data, obs=obs, reward=reward, done=done, metrics=m, info=new_info)
 
-    def _physics(self, data: mjx.Data, velocity: jax.Array) -> mjx.Data:
+    def _servo_physics(self, data: mjx.Data, velocity: jax.Array) -> mjx.Data:
         """Ramp the velocity servos to `velocity: [7]` (rad/s) over one control period."""
         q, start = data.qpos, data.ctrl
         dt = self.config.ctrl_dt
