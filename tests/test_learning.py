@@ -15,7 +15,7 @@ OFF_POLICY = {"num_envs": 16, "learning_starts": 1_000, "grad_updates_per_step":
 CASES = {
     "sac": (sac.make, sac.SACConfig(total_steps=20_000, **OFF_POLICY)),
     "td3": (td3.make, td3.TD3Config(total_steps=30_000, **OFF_POLICY)),
-    "ddpg": (td3.make, td3.DDPGConfig(total_steps=30_000, **OFF_POLICY)),
+    "ddpg": (td3.make, td3.DDPGConfig(total_steps=30_000, learning_rate=1e-3, **OFF_POLICY)),
     "ppo": (ppo.make, ppo.PPOConfig(total_steps=120_000, num_envs=64, unroll_length=32, num_chunks=1)),
 }
 
@@ -33,10 +33,11 @@ def random_success(easy_env):
     return float(np.mean(episodes["success"]))
 
 
-# DDPG at this budget learns in about half its seeds (success 0.52-0.94 or at random's 0.05-0.13 in
-# seeds 0-3 over three settings; the instability TD3 was made to fix): its best of four seeds, trained
-# as one vmapped program, must learn; the others' single seed must.
-SEEDS = {"ddpg": 4}
+# DDPG is bimodal here (the instability TD3 was made to fix): a seed learns (success 0.6-0.98) or stays
+# near random's 0.1. Of eight seeds at 30 k steps, 2 learned at the default learning rate 3e-4, 3 at
+# 60 k steps, 4 at 1e-3 (0.70-0.98). So its best of eight seeds at 1e-3, trained as one vmapped
+# program, must learn; the others' single seed must.
+SEEDS = {"ddpg": 8}
 
 
 @pytest.mark.slow
