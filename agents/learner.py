@@ -23,6 +23,11 @@ class Learner(NamedTuple):
     steps_per_iteration: int  # environment steps of one training iteration
     iterations: int  # training iterations of the whole run
     num_chunks: int  # the run is shown, logged and checkpointed in this many chunks
+    num_envs: int  # environments stepped together (a devices=N run splits them)
+    # leading lengths of the state's leaves that are batch axes (envs, replay capacity): a mesh splits those
+    batch_sizes: tuple[int, ...]
+    # keys of the algorithm's config that may change when a run is resumed (they change no shape)
+    resumable: tuple[str, ...] = ("total_steps", "num_chunks")
 
     @property
     def total_steps(self) -> int:

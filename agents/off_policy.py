@@ -126,13 +126,17 @@ def _init(setup: _Setup, key: jax.Array) -> TrainState:
     ts = TrainState(
         learning=setup.method.init(key_learning),
         obs_stats=normalizer.init(env.observation_size),
-        buffer=replay.init(example, (cfg.buffer_size // cfg.num_envs) * cfg.num_envs),
+        buffer=replay.init(example, _capacity(cfg)),
         env_state=rollout.reset(env, key_env, cfg.num_envs),
         key=key,
         env_steps=jnp.zeros((), jnp.int32),
         updates=jnp.zeros((), jnp.int32),
     )
     return ts
+
+
+def _capacity(cfg) -> int:
+    return (cfg.buffer_size // cfg.num_envs) * cfg.num_envs
 
 
 def _train_chunk(setup: _Setup, ts: TrainState, iterations: int) -> tuple[TrainState, dict]:
@@ -167,4 +171,6 @@ def make(cfg: Any, env: Env, method: Method) -> Learner:
         steps_per_iteration=cfg.num_envs,
         iterations=iterations // chunks * chunks,  # whole chunks: one program
         num_chunks=chunks,
+        num_envs=cfg.num_envs,
+        batch_sizes=(cfg.num_envs, _capacity(cfg)),
     )

@@ -24,7 +24,7 @@ from agents.learner import Learner
 
 @dataclasses.dataclass(frozen=True)
 class PPOConfig:
-    """Hyperparameters; hydra's `algo.*` keys override them."""
+    """Hyperparameters; the command line's `algo.*` keys override them."""
 
     total_steps: int = 3_000_000  # environment steps, summed over the parallel environments
     num_envs: int = 128
@@ -340,4 +340,6 @@ def make(cfg: PPOConfig, env: Env, network: str = "default") -> Learner:
         steps_per_iteration=steps_per_iteration,
         iterations=total_iterations // chunks * chunks,  # whole chunks: one program
         num_chunks=chunks,
+        num_envs=cfg.num_envs,
+        batch_sizes=(cfg.num_envs,),
     )

@@ -20,7 +20,7 @@ from agents.learner import Learner
 
 @dataclasses.dataclass(frozen=True)
 class SACConfig:
-    """Hyperparameters; hydra's `algo.*` keys override them."""
+    """Hyperparameters; the command line's `algo.*` keys override them."""
 
     total_steps: int = 200_000  # environment steps, summed over the parallel environments
     num_envs: int = 16

@@ -9,18 +9,12 @@ the first configurations), on this machine's CPU. Writes `collision_throughput.j
 one file per device: run it on the CPU and on the GPU.
 """
 
-import argparse
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
 import time  # noqa: E402
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-from common import header, time_compiled, write  # noqa: E402
+from common import arguments, header, time_compiled, write  # noqa: E402
 from numpy_collision import numpy_in_collision  # noqa: E402
 
 from mjxrl import runtime  # noqa: E402
@@ -36,12 +30,10 @@ def random_boxes(k: int, rng) -> np.ndarray:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = arguments(__doc__, None)
     parser.add_argument("--boxes", type=int, nargs="+", default=[1, 4, 16, 64])
     parser.add_argument("--batch", type=int, default=None, help="configurations per call (1 M on GPU, 64 k on CPU)")
     parser.add_argument("--numpy-batch", type=int, default=4096)
-    parser.add_argument("--out", type=Path, default=None)
-    parser.add_argument("--name", default=None)
     args = parser.parse_args()
     gpu = jax.devices()[0].platform == "gpu"
     batch = args.batch or (1 << 20 if gpu else 1 << 16)
@@ -77,7 +69,7 @@ def main() -> None:
             flush=True,
         )
     record.update(results=rows, ratios={f"vs_numpy_{r['boxes']}_boxes": r["vs_numpy"] for r in rows})
-    print(f"wrote {write(name, record, args.out)}")
+    print(f"wrote {write(name, record, args.out, args.overwrite)}")
 
 
 if __name__ == "__main__":

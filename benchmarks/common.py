@@ -1,44 +1,41 @@
-"""What every benchmark script shares: timing after warm-up, and the JSON record's header."""
+"""What every benchmark script shares: its argument parser, the JSON record's header and writer, timing
+after warm-up."""
 
-import datetime
+import argparse
 import json
-import platform
 import sys
 import time
 from collections.abc import Callable
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 import jax
 
-RESULTS = Path(__file__).resolve().parent / "results"
-PACKAGES = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "brax", "flax", "optax", "orbax-checkpoint")
+from mjxrl import runtime
+
+RESULTS = Path(__file__).resolve().parent / "results"  # the shipped figures: written only when named with --out
+OUT = Path("outputs") / "benchmarks"  # where a benchmark writes by default
+_written: set[Path] = set()  # what this process wrote (it may rewrite those as it goes)
+
+
+def arguments(doc: str, name: str | None = None) -> argparse.ArgumentParser:
+    """Every benchmark's argument parser: its docstring as the help, and the flags all of them share:
+    --out DIR (default outputs/benchmarks; `--out benchmarks/results` replaces the shipped figures),
+    --name (the JSON's stem) and --overwrite (replace a JSON this invocation did not write)."""
+    p = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--out", type=Path, default=OUT, help="directory of the JSON (default %(default)s)")
+    p.add_argument("--name", default=name, help="the JSON's name (default %(default)s)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing JSON of that name")
+    return p
 
 
 def device_info() -> dict:
-    device = jax.devices()[0]
-    return {"platform": device.platform, "device_kind": device.device_kind, "device_count": jax.device_count()}
-
-
-def versions() -> dict:
-    out = {"python": platform.python_version()}
-    for name in PACKAGES:
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = None
-    return out
+    return runtime.provenance()["device"]
 
 
 def header(name: str) -> dict:
-    return {
-        "benchmark": name,
-        "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
-        "device": device_info(),
-        "versions": versions(),
-        "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
-    }
+    """A results file's header: the benchmark, the command, the date, the device and the versions."""
+    return {"benchmark": name, **runtime.provenance()}
 
 
 def time_compiled(fn: Callable, *args, repeats: int = 3) -> tuple[float, float, Any]:
@@ -55,11 +52,17 @@ def time_compiled(fn: Callable, *args, repeats: int = 3) -> tuple[float, float, 
     return compile_s, best, out
 
 
-def write(name: str, record: dict, out_dir: Path | None = None) -> Path:
-    out_dir = Path(out_dir) if out_dir else RESULTS
-    out_dir.mkdir(parents=True, exist_ok=True)
+def write(name: str, record: dict, out_dir: Path | None = None, overwrite: bool = False) -> Path:
+    """`out_dir/name.json` (default outputs/benchmarks); a file this process did not write is refused
+    (one line, exit 2) unless `overwrite`."""
+    out_dir = Path(out_dir) if out_dir else OUT
     path = out_dir / f"{name}.json"
+    if path.exists() and path.resolve() not in _written and not overwrite and not name.startswith("."):
+        print(f"error: {path} exists; pass --overwrite to replace it, or --out DIR / --name NAME", file=sys.stderr)
+        sys.exit(2)
+    out_dir.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(record, indent=2) + "\n")
+    _written.add(path.resolve())
     return path
 
 

@@ -11,15 +11,10 @@ counted once each (a scan's body once, however many times it runs). The persiste
 is off, so every figure is a cold compile. Writes `<name>.json`.
 """
 
-import argparse
 import os
-import sys
 import time
-from pathlib import Path
 
 os.environ["MJXRL_CACHE_DIR"] = "none"  # cold compiles only
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(1, str(Path(__file__).resolve().parents[1]))
 
 from mjxrl import runtime  # noqa: E402
 
@@ -30,7 +25,7 @@ import functools  # noqa: E402
 
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
-from common import RESULTS, header, write  # noqa: E402
+from common import arguments, header, write  # noqa: E402
 from mujoco import mjx  # noqa: E402
 
 from agents import rollout  # noqa: E402
@@ -79,12 +74,10 @@ def profile(name: str, fn, *args) -> dict:
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = arguments(__doc__, None)
     p.add_argument("--env", default="panda")
     p.add_argument("--algos", default="ppo,sac")
     p.add_argument("--num-envs", type=int, default=64)
-    p.add_argument("--out", type=Path, default=RESULTS)
-    p.add_argument("--name", default=None, help="default: compile_profile_<platform>")
     args = p.parse_args()
     algos = [a for a in args.algos.split(",") if a]
     rows = []
@@ -121,7 +114,7 @@ def main() -> None:
             rows.append(profile("evaluation episode", episode, state, policy))
     device = jax.devices()[0]
     record = {**header("compile_profile"), "env": args.env, "num_envs": args.num_envs, "pieces": rows}
-    print(write(args.name or f"compile_profile_{device.platform}", record, args.out))
+    print(write(args.name or f"compile_profile_{device.platform}", record, args.out, args.overwrite))
 
 
 if __name__ == "__main__":

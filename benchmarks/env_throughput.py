@@ -9,15 +9,9 @@ plain `mjx.step`s of the same model with a constant random control, vmapped over
 overhead = env time / raw time - 1 (goal: <= 0.25).
 """
 
-import argparse
-import sys
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
-from common import header, time_compiled, write  # noqa: E402
+from common import arguments, header, time_compiled, write  # noqa: E402
 from mujoco import mjx  # noqa: E402
 
 from mjxrl import runtime  # noqa: E402
@@ -83,12 +77,10 @@ def measure(num_envs: int, steps: int, repeats: int) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = arguments(__doc__, "env_throughput")
     parser.add_argument("--num-envs", type=int, nargs="+", default=[1024, 4096, 16384])
     parser.add_argument("--steps", type=int, default=100, help="env steps per timed call")
     parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--out", type=Path, default=None, help="directory of the JSON (default benchmarks/results)")
-    parser.add_argument("--name", default="env_throughput")
     args = parser.parse_args()
     if min(args.num_envs) <= 0 or args.steps <= 0 or args.repeats <= 0:
         parser.error("--num-envs, --steps and --repeats must be positive")
@@ -103,8 +95,8 @@ def main() -> None:
             f"  overhead {row['overhead']:+.1%}",
             flush=True,
         )
-        write(args.name, record, args.out)  # after every size: a timeout keeps what was measured
-    print(f"wrote {write(args.name, record, args.out)}")
+        write(args.name, record, args.out, args.overwrite)  # after every size: a timeout keeps what was measured
+    print(f"wrote {write(args.name, record, args.out, args.overwrite)}")
 
 
 if __name__ == "__main__":

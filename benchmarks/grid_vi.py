@@ -18,14 +18,9 @@ ours, geometric mean over the solves; and per figure) and `"paper"` (2.5 s to so
 < 0.15 s to update). Goals on an H100: solve and replan of 1000 cells <= 1 ms, 1M cells <= 100 ms.
 """
 
-import argparse
 import math
-import sys
 import time
 from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(1, str(Path(__file__).resolve().parents[1]))
 
 from mjxrl import runtime  # noqa: E402
 
@@ -35,7 +30,7 @@ runtime.configure()  # before any JAX computation: XLA flags, matmul precision
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 import numpy_grid_vi as ref  # noqa: E402
-from common import header, time_compiled, write  # noqa: E402
+from common import arguments, header, time_compiled, write  # noqa: E402
 
 from planners import grid_vi, maps  # noqa: E402
 
@@ -111,9 +106,7 @@ def numpy_side(occ, goal, changed, values, cfg) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=None)
-    parser.add_argument("--name", default="grid_vi")
+    parser = arguments(__doc__, "grid_vi")
     parser.add_argument("--skip-numpy-1m", action="store_true", help="leave out NumPy on the 1M-cell map")
     args = parser.parse_args()
     cfg = grid_vi.GridConfig()
@@ -175,7 +168,7 @@ def main() -> None:
         goals={"solve_1000_cells_ms": 1.0, "replan_1000_cells_ms": 1.0, "solve_1m_cells_ms": 100.0},
     )
     record["figures"]["solve_1000_cells_vs_paper"] = PAPER["solve_1000_cells_ms"] / figures["solve_1000_cells_ms"]
-    print(f"wrote {write(args.name, record, args.out)}")
+    print(f"wrote {write(args.name, record, args.out, args.overwrite)}")
 
 
 if __name__ == "__main__":

@@ -5,8 +5,8 @@ controller on the same runs, on the lab map and the office map.
 
 Per map (`envs/omni/maps/lab.txt` with 2 hidden obstacles a run, `office.yaml` with 3): `--runs` runs
 with random start and goal cells the base (a 0.185 m disc) can stand in, the hidden obstacles on each
-run's first planned path (`mjxrl.navigate.draw_runs`, seed 0: the same runs for both controllers);
-each controller drives them through `mjxrl.navigate.navigate` (plan on the inflated map, the disc
+run's first planned path (`mjxrl.navigation.draw_runs`, seed 0: the same runs for both controllers);
+each controller drives them through `mjxrl.navigation.navigate` (plan on the inflated map, the disc
 checked against the true map at every control step). Writes `<name>.json`: per map and controller
 success_rate, outcomes, time_to_goal_s, final_error_m, replans and replan latency, and the time to
 goal of the learned primitives over the controller's on the runs both finished; `<name>.png`, the
@@ -14,13 +14,9 @@ first run on the office map the learned primitives finished. Goal (issue 18): su
 collision with the learned primitives, 256 runs a map.
 """
 
-import argparse
 import sys
 import time
 from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(1, str(Path(__file__).resolve().parents[1]))
 
 from mjxrl import runtime  # noqa: E402
 
@@ -28,9 +24,9 @@ runtime.configure()
 
 # isort: split
 import numpy as np  # noqa: E402
-from common import RESULTS, header, write  # noqa: E402
+from common import arguments, header, write  # noqa: E402
 
-from mjxrl import navigate, primitives  # noqa: E402
+from mjxrl import curves, navigation, primitives  # noqa: E402
 from planners import grid_vi, maps  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -38,11 +34,9 @@ MAPS = {"lab": ("lab.txt", 2), "office": ("office.yaml", 3)}
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = arguments(__doc__, "navigation")
     parser.add_argument("--runs", type=int, default=256)
     parser.add_argument("--variant", default="no_payload", help="the learned primitives: a library variant")
-    parser.add_argument("--out", type=Path, default=RESULTS)
-    parser.add_argument("--name", default="navigation")
     args = parser.parse_args()
     if args.runs < 1:
         print("error: --runs must be >= 1", file=sys.stderr)
@@ -52,13 +46,13 @@ def main() -> None:
     record = {**header(args.name), "runs": args.runs, "variant": args.variant, "maps": {}}
     for name, (file, obstacles) in MAPS.items():
         m = maps.load(ROOT / "envs" / "omni" / "maps" / file)
-        nav = navigate.NavigateArgs(map=Path(file), n=args.runs, obstacles=obstacles)
-        starts, goals, hidden = navigate.draw_runs(m, nav, cfg)
+        nav = navigation.NavigateArgs(map=Path(file), n=args.runs, obstacles=obstacles)
+        starts, goals, hidden = navigation.draw_runs(m, nav, cfg)
         entry = {"map": file, "hidden_obstacles_per_run": obstacles, "sensing_m": nav.sensing, "radius_m": nav.radius}
         per_run = {}
         for key, lib in controllers.items():
             tick = time.perf_counter()
-            res = navigate.navigate(
+            res = navigation.navigate(
                 m, lib.act, lib.env, starts, goals, hidden, cfg, nav.sensing, nav.max_primitives, nav.radius
             )
             per_run[key] = res.pop("per_run")
@@ -78,11 +72,11 @@ def main() -> None:
             done = [r for r in per_run["learned"] if r["outcome"] == "success"]
             if done:
                 args.out.mkdir(parents=True, exist_ok=True)
-                navigate.plot(m, done[0], args.out / f"{args.name}.png")
-        write(args.name, record, args.out)  # after every map
+                curves.navigation(m, done[0], args.out / f"{args.name}.png")
+        write(args.name, record, args.out, args.overwrite)  # after every map
     learned = [record["maps"][k]["learned"] for k in MAPS]
     record["goal_met"] = all(r["success_rate"] >= 0.97 and r["outcomes"]["collision"] == 0 for r in learned)
-    path = write(args.name, record, args.out)
+    path = write(args.name, record, args.out, args.overwrite)
     print(f"-> {path}")
 
 

@@ -16,25 +16,20 @@ overrides, steps and seconds) and the paper's Table 1. Goal: every primitive <= 
 success 1.0, with and without payload.
 """
 
-import argparse
-import json
 import os
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(1, str(Path(__file__).resolve().parents[1]))
-
 from mjxrl import runtime  # noqa: E402
 
 runtime.configure()  # before any JAX computation: XLA flags, matmul precision
 
 # isort: split
-from common import header, write  # noqa: E402
+from common import arguments, header, write  # noqa: E402
 
-from mjxrl import evaluate, papers, policies, tables  # noqa: E402
+from mjxrl import evaluation, papers, policies, report  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 PAYLOAD = ["env.payload_mass=4.0", "env.payload_x=0.10", "env.payload_y=0.05"]
@@ -88,9 +83,8 @@ SCALES = {
 def evaluate_variant(variant: str, runs: int, out: Path, library: Path, train_s: float) -> dict:
     """Evaluate one trained variant (its newest checkpoint) and save its policy bundle."""
     run_dir = out / "omni_runs" / variant
-    result = evaluate.evaluate_run(evaluate.EvaluateArgs(run=run_dir, runs=runs, planners=()))
-    (run_dir / "evaluation.json").write_text(json.dumps(result, indent=2) + "\n")
-    (run_dir / "evaluation.md").write_text(tables.markdown(result))
+    result = evaluation.evaluate_run(evaluation.EvaluateArgs(run=run_dir, runs=runs, planners=()))
+    report.write_evaluation(run_dir, result)
     policies.save(run_dir, library / variant)
     return {
         "env_steps": result["env_steps"],
@@ -101,11 +95,10 @@ def evaluate_variant(variant: str, runs: int, out: Path, library: Path, train_s:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = arguments(__doc__, None)
     parser.add_argument("--scale", choices=sorted(SCALES), default="gpu")
     parser.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
-    parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--library", type=Path, default=ROOT / "envs" / "omni" / "policies")
     parser.add_argument(
         "--time-limit",
@@ -134,7 +127,7 @@ def main() -> None:
             "env=omni_primitive",
             "algo=ppo",
             "checkpoint_every=1",
-            f"hydra.run.dir={logs / variant}",
+            f"run_dir={logs / variant}",
             *overrides[variant],
         ]
         log = open(logs / f"{variant}.log", "w")

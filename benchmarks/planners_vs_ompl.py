@@ -21,16 +21,10 @@ success_vs_ompl (our success rate over OMPL's on the same problems), path_jd_vs_
 problems both solved of our JD over OMPL's).
 """
 
-import argparse
 import math
 import multiprocessing
 import os
-import sys
 import time
-from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(1, str(Path(__file__).resolve().parents[1]))
 
 from mjxrl import runtime  # noqa: E402
 
@@ -39,12 +33,12 @@ runtime.configure()  # before any JAX computation: XLA flags, matmul precision
 # isort: split
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
-from common import header, require, write  # noqa: E402
+from common import arguments, header, require, write  # noqa: E402
 from numpy_collision import model_constants  # noqa: E402
 from ompl_peer import CHECKER, solve_set  # noqa: E402
 from ompl_peer import PLANNERS as OMPL_PLANNERS  # noqa: E402
 
-from mjxrl.plan import reach_env  # noqa: E402
+from mjxrl.planning import reach_env  # noqa: E402
 from planners.sampling import PLANNERS, PlannerConfig, dense_path_free, env_problems, solve  # noqa: E402
 from robots import panda  # noqa: E402
 
@@ -135,15 +129,13 @@ def ompl_jobs(set_name, problems, cfg, n_ompl, planner, time_limit, workers, mod
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = arguments(__doc__, "planners")
     parser.add_argument("--sets", nargs="+", choices=SETS, default=SETS)
     parser.add_argument("--planners", nargs="+", choices=list(PLANNERS), default=list(PLANNERS))
     parser.add_argument("--n", type=int, default=1024)
     parser.add_argument("--n-ompl", type=int, default=32)
     parser.add_argument("--time-limit", type=float, default=1.0, help="OMPL's seconds per problem")
     parser.add_argument("--workers", type=int, default=8, help="OMPL problems solved at once (processes)")
-    parser.add_argument("--out", type=Path, default=None)
-    parser.add_argument("--name", default="planners")
     args = parser.parse_args()
     if args.n < 1 or not 0 <= args.n_ompl <= args.n or args.workers < 1 or args.time_limit <= 0:
         parser.error("need --n >= 1, 0 <= --n-ompl <= --n, --workers >= 1, --time-limit > 0")
@@ -209,7 +201,7 @@ def main() -> None:
             row["planners"][name] = entry
             record["sets"][set_name] = row  # written after every planner: a cut-off run keeps what it measured
             record["ratios"] = ratios(record)
-            write(args.name, record, args.out)
+            write(args.name, record, args.out, args.overwrite)
             o = entry.get("ompl", {})
             print(
                 f"{set_name:>13} {name:>8}: ours {mine['success_rate']:.3f} {mine['ms_per_problem']:.3f} ms/problem"
@@ -218,7 +210,7 @@ def main() -> None:
                 flush=True,
             )
     pool.close()
-    print(f"wrote {write(args.name, record, args.out)}")
+    print(f"wrote {write(args.name, record, args.out, args.overwrite)}")
 
 
 def ratios(record: dict) -> dict:

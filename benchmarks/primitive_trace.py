@@ -9,12 +9,7 @@ Each primitive from its nominal start (no start offset), the deterministic polic
 and the final distance and angle errors; prints one line a step.
 """
 
-import argparse
-import sys
 from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(1, str(Path(__file__).resolve().parents[1]))
 
 from mjxrl import runtime  # noqa: E402
 
@@ -24,7 +19,7 @@ runtime.configure()
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
-from common import RESULTS, header, write  # noqa: E402
+from common import arguments, header, write  # noqa: E402
 
 from agents import ppo  # noqa: E402
 from mjxrl import policies  # noqa: E402
@@ -34,11 +29,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = arguments(__doc__, "primitive_trace")
     p.add_argument("--policy", type=Path, default=ROOT / "envs" / "omni" / "policies" / "no_payload")
     p.add_argument("--primitives", default=",".join(PRIMITIVES))
-    p.add_argument("--out", type=Path, default=RESULTS)
-    p.add_argument("--name", default="primitive_trace")
     args = p.parse_args()
     names = [n for n in args.primitives.split(",") if n]
     unknown = [n for n in names if n not in PRIMITIVES]
@@ -68,7 +61,7 @@ def main() -> None:
             "success": bool(m["success"] > 0),
             "max_abs_mean": round(float(np.max(np.abs([st["mean"] for st in steps]))), 3),
         }
-    print(write(args.name, record, args.out))
+    print(write(args.name, record, args.out, args.overwrite))
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The whole benchmark suite on the GPU machine, JSON files into ${OUT:-benchmarks/results}.
+# The whole benchmark suite on the GPU machine, JSON files into ${OUT:-outputs/benchmarks}.
 # One 10-minute call a part, on the same card (each ratio compares two runs of one part):
 #   bash benchmarks/run_all.sh 1    env overhead over raw mjx.step (1k / 4k / 16k envs); PPO against
 #                                   brax PPO (speed, compilation, time to success); planners against OMPL
@@ -12,7 +12,7 @@
 # 530 s; the third part exists until compilation is cut (issue 19's goal: <= 15 s).
 set -uo pipefail
 cd "$(dirname "$0")/.."
-out="${OUT:-benchmarks/results}"
+out="${OUT:-outputs/benchmarks}"
 mkdir -p "$out"
 workers=$(( $(nproc) > 2 ? $(nproc) - 2 : 1 ))
 step() {  # seconds, then the command

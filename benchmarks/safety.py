@@ -16,7 +16,6 @@ merges all part files present after each pair, so a cut-off call keeps what it m
 invocations with the same `--name` (say, two tags) fill one table.
 """
 
-import argparse
 import json
 import os
 import subprocess
@@ -24,17 +23,14 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(1, str(Path(__file__).resolve().parents[1]))
-
 from mjxrl import runtime  # noqa: E402
 
 runtime.configure()  # before any JAX computation: XLA flags, matmul precision
 
 # isort: split
-from common import header, write  # noqa: E402
+from common import arguments, header, write  # noqa: E402
 
-from mjxrl import config, evaluate, papers, runs, tables, train  # noqa: E402
+from mjxrl import config, driver, evaluation, papers, report  # noqa: E402
 
 ENVS = ["panda", "panda_cuboid", "panda_pole", "panda_wall", "panda_stick", "panda_poles"]
 # training overrides per scale (off-policy agents), and evaluation sizes per scale
@@ -67,15 +63,13 @@ def merge(name: str, out: Path, record: dict) -> Path:
 def run_pair(env_name: str, algo: str, args, scale: dict, out: Path) -> dict:
     key = f"{algo}_{args.tag}" if args.tag else algo
     run_dir = out / "safety_runs" / f"{env_name}_{key}"
-    overrides = [f"env={env_name}", f"algo={algo}", f"hydra.run.dir={run_dir}"]
+    overrides = [f"env={env_name}", f"algo={algo}", f"run_dir={run_dir}"]
     overrides += (scale["off"] if algo != "ppo" else []) + list(args.set)
     tick = time.perf_counter()
-    cfg = config.load(overrides)
-    env, learner = runs.build(cfg)
-    train.run(cfg, env, learner)
+    driver.train([config.load(overrides)])
     # the safety table needs no planners (smoothness is benchmarks/planners_vs_ompl.py's and the evaluate CLI's)
-    result = evaluate.evaluate_run(evaluate.EvaluateArgs(run=run_dir, planners=(), **scale["eval"]))
-    (run_dir / "evaluation.md").write_text(tables.markdown(result))
+    result = evaluation.evaluate_run(evaluation.EvaluateArgs(run=run_dir, planners=(), **scale["eval"]))
+    report.write_evaluation(run_dir, result)
     row = {k: result[k] for k in ROW_KEYS}
     row.update(env=env_name, key=key, overrides=overrides[3:], wall_s=round(time.perf_counter() - tick, 1))
     row["thesis"] = papers.THESIS_SAFETY.get(env_name, {}).get(algo)
@@ -86,7 +80,7 @@ def run_pair(env_name: str, algo: str, args, scale: dict, out: Path) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = arguments(__doc__, "safety")
     parser.add_argument("--envs", nargs="+", choices=ENVS, default=ENVS)
     parser.add_argument("--algos", nargs="+", choices=["sac", "td3", "ddpg", "ppo"], default=["sac", "td3"])
     parser.add_argument("--scale", choices=sorted(SCALES), default="gpu")
@@ -94,8 +88,6 @@ def main() -> None:
     parser.add_argument("--tag", default="", help="name of this variant of the settings (rows <algo>_<tag>)")
     parser.add_argument("--jobs", type=int, default=1, help="pairs trained at once, as separate processes")
     parser.add_argument("--time-limit", type=float, default=None, help="seconds; then running pairs are stopped")
-    parser.add_argument("--out", type=Path, default=None)
-    parser.add_argument("--name", default="safety")
     args = parser.parse_args()
     if args.jobs < 1:
         parser.error(f"--jobs must be >= 1, got {args.jobs}")

@@ -11,7 +11,7 @@ Experiments (each `runs` independent runs of `episodes` episodes, seeds 0..runs-
   transfer   TMP-RL continuing from the learned values of a main run, with the start moved to room
              r5, against TMP-RL from scratch on that start (the slides' change of initial state)
 Execution (`--motion`): `physics` drives every transition of every run's plan with the hierarchical
-navigation in MJX (`mjxrl.navigate.cell_mover`: value iteration over the learned primitives of
+navigation in MJX (`mjxrl.navigation.cell_mover`: value iteration over the learned primitives of
 `--variant`, the base's footprint checked against the map), all runs in lockstep and each episode's
 transitions in one batch, from the transition's start cell offset by U(-noise, noise); a move's time
 is the primitives it drove x 10 s, and a failed move (collision, stuck, out of primitives) costs
@@ -27,15 +27,10 @@ door_change_recovered (TMP-RL's final cost after the door closed within 5 % of t
 transfer figures; per-episode mean curves) and `<name>.png` (the curves).
 """
 
-import argparse
 import copy
-import sys
 import time
 from collections import Counter
 from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(1, str(Path(__file__).resolve().parents[1]))
 
 from mjxrl import runtime  # noqa: E402
 
@@ -52,16 +47,16 @@ METHODS = ("tmp", "tp_rl", "tmp_rl")
 
 
 def physics_motion(office, args, tally: Counter, runs: int):
-    """Each transition driven by the hierarchical navigation in MJX (`mjxrl.navigate.cell_mover`), all
+    """Each transition driven by the hierarchical navigation in MJX (`mjxrl.navigation.cell_mover`), all
     of an episode's transitions in one batch: its seconds are the primitives it drove x their 10 s,
     plus `failure_s` when it failed (a collision, stuck, or out of primitives: the robot is put at
     the destination by hand); a crowd's factor scales the whole (`Office.execute`)."""
-    from mjxrl import navigate, primitives
+    from mjxrl import navigation, primitives
     from planners import grid_vi
 
     lib = primitives.load(args.variant)
     batch = runs * 16  # `runs` in lockstep; a delivery is about 14 transitions, so one call holds an episode
-    mover = navigate.cell_mover(
+    mover = navigation.cell_mover(
         office.map, lib.env, lib.act, grid_vi.GridConfig(), batch, args.max_primitives, office.radius, args.noise
     )
     rng = np.random.default_rng(12345)
@@ -77,7 +72,9 @@ def physics_motion(office, args, tally: Counter, runs: int):
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    from common import arguments, header, write
+
+    parser = arguments(__doc__, "tmp_rl")
     parser.add_argument("--runs", type=int, default=50)
     parser.add_argument("--episodes", type=int, default=40)
     parser.add_argument("--motion", choices=("physics", "grid"), default="physics")
@@ -85,13 +82,9 @@ def main() -> None:
     parser.add_argument("--noise", type=float, default=0.02, help="start offset of each move, m and rad")
     parser.add_argument("--failure-s", type=float, default=300.0, help="seconds a failed move costs on top")
     parser.add_argument("--max-primitives", type=int, default=24, help="primitives a move may take")
-    parser.add_argument("--out", type=Path, default=None)
-    parser.add_argument("--name", default="tmp_rl")
     args = parser.parse_args()
     if args.runs < 1 or args.episodes < 4 or args.max_primitives < 1 or args.failure_s < 0 or args.noise < 0:
         parser.error("--runs and --max-primitives must be >= 1, --episodes >= 4, --failure-s and --noise >= 0")
-    from common import header, write
-
     from planners import tmp_rl
 
     office = tmp_rl.Office(DOMAIN)
@@ -150,7 +143,7 @@ def main() -> None:
     figures["tmp_rl_ends_cheapest"] = bool(
         figures["tmp_rl_final_cost"] <= min(figures["tmp_final_cost"], figures["tp_rl_final_cost"])
     )
-    from mjxrl.navigate import OUTCOMES
+    from mjxrl.navigation import OUTCOMES
 
     moves = sum(tally[k] for k in OUTCOMES)
     record = header(args.name)
@@ -181,7 +174,7 @@ def main() -> None:
         config=tmp_rl.TMPConfig().__dict__,
         domain=str(DOMAIN.relative_to(ROOT)),
     )
-    path = write(args.name, record, args.out)
+    path = write(args.name, record, args.out, args.overwrite)
     plot(curves, figures, path.with_suffix(".png"), args)
     for k, v in figures.items():
         print(f"{k:>32}: {v:.1f}" if isinstance(v, float) else f"{k:>32}: {v}")

@@ -11,18 +11,14 @@ time, and the wall time from the start (compilation included) to a success rate 
 `train_throughput.json` with `"ratios"`: ours over brax for env steps/s, and for time to 0.9.
 """
 
-import argparse
 import functools
 import json
-import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
 import jax  # noqa: E402
 import numpy as np  # noqa: E402
-from common import header, write  # noqa: E402
+from common import arguments, header, write  # noqa: E402
 
 from mjxrl import runtime  # noqa: E402
 
@@ -226,12 +222,10 @@ def _ratios(results: dict) -> dict:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = arguments(__doc__, "train_throughput")
     names = ["ppo", "brax_ppo", "sac", "brax_sac", "td3", "ddpg"]
     parser.add_argument("--only", nargs="+", choices=names, default=names)
     parser.add_argument("--scale", choices=sorted(SCALES), default="gpu")
-    parser.add_argument("--out", type=Path, default=None)
-    parser.add_argument("--name", default="train_throughput")
     parser.add_argument(
         "--previous", type=Path, default=None, help="a JSON of an earlier call on the same machine to merge with"
     )
@@ -259,10 +253,10 @@ def main() -> None:
         )
         record["results"] = results
         record["ratios"] = _ratios(results)
-        write(args.name, record, args.out)  # after every trainer: a crash keeps what was measured
+        write(args.name, record, args.out, args.overwrite)  # after every trainer: a crash keeps what was measured
 
     print(f"ratios: {record['ratios']}")
-    print(f"wrote {write(args.name, record, args.out)}")
+    print(f"wrote {write(args.name, record, args.out, args.overwrite)}")
 
 
 if __name__ == "__main__":

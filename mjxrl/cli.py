@@ -55,7 +55,7 @@ def _inner(annotation: Any) -> tuple[Any, bool]:
 
 
 def convert(value: Any, annotation: Any, key: str) -> Any:
-    """`value` (a command-line string, or a YAML/hydra scalar) as `annotation`, or a UsageError."""
+    """`value` (a command-line string, or a YAML scalar) as `annotation`, or a UsageError."""
     kind, optional = _inner(annotation)
     if optional and (value is None or (isinstance(value, str) and value.lower() in ("none", "null"))):
         return None

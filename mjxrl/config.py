@@ -1,20 +1,18 @@
-"""From the command line to typed, frozen configs.
+"""From `key=value` words to typed, frozen configs: `env=NAME algo=NAME [env.KEY=...] [algo.KEY=...] [KEY=...]`.
 
-Hydra composes `configs/` with the command line's overrides; the defaults of every environment and
-algorithm live in their config dataclasses (registered as hydra schemas here, so the yaml files only
-override). Anything unknown or invalid becomes a `ConfigError` whose message names what was wrong
-and what is allowed.
+`env=` and `algo=` choose a registered env and algorithm (`mjxrl.registry`; default panda and sac);
+`env.KEY` and `algo.KEY` set a field of the chosen one's config dataclass, where its defaults live;
+the other keys are `RunConfig`'s and `run_dir`. A key given twice takes its last value (a table's row
+overrides its scale's settings that way). Anything unknown or invalid is a `ConfigError` whose one
+line names what was wrong and what is allowed. `expand` gives the runs of a multirun.
 """
 
 import dataclasses
+import itertools
+import sys
+import time
 from pathlib import Path
 from typing import Any
-
-from hydra import compose, initialize_config_dir
-from hydra.core.config_store import ConfigStore
-from hydra.errors import HydraException
-from omegaconf import DictConfig, OmegaConf
-from omegaconf.errors import OmegaConfBaseException
 
 from agents.networks import NETWORKS
 from mjxrl import cli
@@ -23,7 +21,9 @@ from mjxrl.registry import ALGOS, ENVS, Registry, UnknownName
 
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 GROUPS: dict[str, Registry] = {"env": ENVS, "algo": ALGOS}
-
+DEFAULTS = {"env": "panda", "algo": "sac"}
+# hydra's names of the run directory, read as `run_dir` for one release with a note on stderr
+RENAMED = {"hydra.run.dir": "run_dir", "hydra.sweep.dir": "run_dir"}
 
 ConfigError = UsageError  # a configuration a user must change; the message is one line
 
@@ -39,7 +39,7 @@ class RunConfig:
     checkpoint_every: int = 5  # chunks between checkpoints (the last chunk is always saved)
     keep_checkpoints: int = 2
     seeds: int = 1  # independent seeds trained together in one program (vmap): seed, seed + 1, ...
-    resume: bool = False  # continue from the newest readable checkpoint in hydra.run.dir
+    resume: bool = False  # continue from the newest readable checkpoint in run_dir
     devices: str = "1"  # data-parallel over a mesh of devices: "all" or a count (mjxrl/distributed.py)
 
     def __post_init__(self):
@@ -71,76 +71,80 @@ class Config:
         }
 
 
-def _register_schemas() -> None:
-    """Every registered env and algorithm as a hydra group option: `_NAME_defaults` (which a yaml file
-    of `configs/GROUP/` may extend) and, where no such file exists, `NAME` itself."""
-    store = ConfigStore.instance()
-    for group, registry in GROUPS.items():
-        for name in registry.names():
-            node = {"name": name, **dataclasses.asdict(registry.get(name).config())}
-            store.store(group=group, name=f"_{name}_defaults", node=node)
-            if not (CONFIG_DIR / group / f"{name}.yaml").is_file():
-                store.store(group=group, name=name, node=node)
+def default_run_dir(root: str = "outputs") -> Path:
+    return Path(root) / time.strftime("%Y-%m-%d/%H-%M-%S")
 
 
 def _field_names(cls: type) -> list[str]:
     return [f.name for f in dataclasses.fields(cls)]
 
 
-def _check_overrides(overrides: list[str]) -> None:
-    """Reject unknown groups, group choices and keys before hydra sees them."""
-    parsed = []
+def _pairs(overrides: list[str], note=None) -> list[tuple[str, str]]:
+    pairs = []
     for item in overrides:
-        if "=" not in item:
+        key, eq, value = item.partition("=")
+        if not eq or not key:
             raise ConfigError(f"override '{item}' is not of the form key=value")
-        key, value = item.split("=", 1)
-        key = key.lstrip("+~")
-        parsed.append((key, value))
+        if key in RENAMED:
+            if note is not None:
+                note(f"note: {key} is now {RENAMED[key]}; {key} is read as {RENAMED[key]} for one release")
+            key = RENAMED[key]
+        pairs.append((key, value))
+    return pairs
+
+
+def choices(overrides: list[str]) -> dict[str, str]:
+    """The env and algo that `overrides` select (panda and sac by default), each checked."""
+    choice = dict(DEFAULTS)
+    for key, value in _pairs(overrides):
         if key in GROUPS:
             try:
                 GROUPS[key].get(value)
             except UnknownName as e:
                 raise ConfigError(str(e)) from None
-    choice = _choices([f"{k}={v}" for k, v in parsed])
-    top = _field_names(RunConfig)
-    for key, _ in parsed:
-        head, _, rest = key.partition(".")
-        if key in GROUPS or head == "hydra":
+            choice[key] = value
+    return choice
+
+
+def _warn(line: str) -> None:
+    print(line, file=sys.stderr)
+
+
+def load(overrides: list[str], run_dir: Path | None = None) -> Config:
+    """A checked Config of `key=value` words; `run_dir` when the words name none (default
+    outputs/DATE/TIME)."""
+    pairs = _pairs(overrides, note=_warn)
+    choice = choices(overrides)
+    values: dict[str, dict] = {group: {} for group in GROUPS}
+    top: dict[str, str] = {}
+    top_keys = _field_names(RunConfig)
+    for key, value in pairs:
+        head, dot, rest = key.partition(".")
+        if key in GROUPS:
             continue
-        if head in GROUPS:
+        if key == "run_dir":
+            if not value:
+                raise ConfigError("run_dir must name a directory, got ''")
+            run_dir = Path(value)
+        elif dot and head in GROUPS:
             allowed = _field_names(GROUPS[head].get(choice[head]).config)
             if rest not in allowed:
                 raise ConfigError(f"unknown config key '{key}'; {head} '{choice[head]}' has: {', '.join(allowed)}")
-        elif key not in top:
+            values[head][rest] = value
+        elif key in top_keys:
+            top[key] = value
+        else:
             groups = ", ".join(f"{g} ({'|'.join(r.names())})" for g, r in GROUPS.items())
-            raise ConfigError(f"unknown config key '{key}'; top-level keys: {', '.join(top)}; groups: {groups}")
-
-
-def load(overrides: list[str]) -> Config:
-    """Compose `configs/` with command-line `overrides` into a checked Config."""
-    if not CONFIG_DIR.is_dir():
-        raise ConfigError(f"config directory {CONFIG_DIR} is missing; install with `pip install -e .`")
-    _check_overrides(overrides)
-    _register_schemas()
-    try:
-        with initialize_config_dir(config_dir=str(CONFIG_DIR), version_base=None):
-            cfg = compose("config", overrides=overrides, return_hydra_config=True)
-        run_dir = Path(cfg.hydra.run.dir)
-        values = {k: OmegaConf.select(cfg, k) for k in cfg if k != "hydra"}
-        values = {
-            k: OmegaConf.to_container(v, resolve=True) if isinstance(v, DictConfig) else v for k, v in values.items()
-        }
-    except (HydraException, OmegaConfBaseException) as e:
-        raise ConfigError(str(e).strip().splitlines()[0]) from None
-    env_values, algo_values = values.pop("env"), values.pop("algo")
-    env_name, algo_name = env_values.pop("name"), algo_values.pop("name")
+            raise ConfigError(
+                f"unknown config key '{key}'; top-level keys: {', '.join(top_keys)}, run_dir; groups: {groups}"
+            )
     return Config(
-        run=build(RunConfig, values),
-        env_name=env_name,
-        env=build(ENVS.get(env_name).config, env_values, "env."),
-        algo_name=algo_name,
-        algo=build(ALGOS.get(algo_name).config, algo_values, "algo."),
-        run_dir=run_dir,
+        run=build(RunConfig, top),
+        env_name=choice["env"],
+        env=build(ENVS.get(choice["env"]).config, values["env"], "env."),
+        algo_name=choice["algo"],
+        algo=build(ALGOS.get(choice["algo"]).config, values["algo"], "algo."),
+        run_dir=Path(run_dir) if run_dir is not None else default_run_dir(),
     )
 
 
@@ -164,24 +168,18 @@ def from_saved(saved: dict, run_dir: Path) -> Config:
     )
 
 
-def _choices(overrides: list[str]) -> dict[str, str]:
-    """The env and algo that `overrides` select (the defaults of configs/config.yaml otherwise)."""
-    choice = {}
-    for entry in OmegaConf.load(CONFIG_DIR / "config.yaml").get("defaults", []):
-        if isinstance(entry, DictConfig | dict):
-            choice.update({g: n for g, n in dict(entry).items() if g in GROUPS})
-    for item in overrides:
-        key, _, value = item.partition("=")
-        if key in GROUPS and value in GROUPS[key].names():
-            choice[key] = value
-    return choice
+def expand(argv: list[str]) -> list[list[str]]:
+    """The runs of a multirun: every combination of the comma-separated values of `argv`'s keys."""
+    pairs = cli.split(argv)
+    options = [[f"{k}={v}" for v in value.split(",")] for k, value in pairs]
+    return [list(combo) for combo in itertools.product(*options)]
 
 
 def help_text(doc: str, overrides: list[str]) -> str:
-    """`python -m mjxrl.train --help [env=... algo=...]`: every top-level key, the groups, and every
-    key of the selected env and algorithm with its default."""
-    choice = _choices(overrides)
-    lines = [cli.help_text(doc, RunConfig), "  hydra.run.dir=outputs/DATE/TIME   the run directory", ""]
+    """`--help [env=... algo=...]`: every top-level key, the groups, and every key of the selected env
+    and algorithm with its default."""
+    choice = choices([o for o in overrides if o.partition("=")[0] in GROUPS])
+    lines = [cli.help_text(doc, RunConfig), f"  {'run_dir=outputs/DATE/TIME':<34} the run directory", ""]
     lines += ["Groups: " + "; ".join(f"{g}={'|'.join(r.names())}" for g, r in GROUPS.items()), ""]
     for group, registry in GROUPS.items():
         cls = registry.get(choice[group]).config

@@ -1,7 +1,8 @@
 """Learning curves of runs: `metrics.csv` read back, and the figure of return and success against
 environment steps and wall time (a band of one standard deviation over seeds for a `seeds=K` run).
 
-Drawn by `python -m mjxrl.train` into every run's `learning_curves.png` and by `python -m mjxrl.plot`.
+Drawn by `python -m mjxrl.train` into every run's `learning_curves.png` and by `python -m mjxrl.plot`;
+`navigation` draws a navigation run from above.
 """
 
 import csv
@@ -12,6 +13,7 @@ import numpy as np
 
 from mjxrl import cli
 from mjxrl.runs import RunDir
+from planners import maps
 
 matplotlib.use("Agg")  # files only; no display is needed or opened
 
@@ -91,3 +93,56 @@ def seed_bands(groups: dict[str, dict[str, list[Path]]], out: Path, key: str = "
         ax.set_ylabel(key.replace("_", " "))
     title = f"{key.replace('_', ' ')} during training: mean over seeds (count), band one standard deviation"
     return _save(fig, title, out)
+
+
+def driven_poses(run: dict) -> np.ndarray:
+    """The poses [T, 3] a run drove through: up to the first one in an occupied cell, where it had one."""
+    poses = np.array(run["poses"])
+    return poses if run.get("collision_at") is None else poses[: run["collision_at"] + 1]
+
+
+def navigation(m: maps.Map, run: dict, path: Path) -> None:
+    """A top-down view of one navigation run (`mjxrl.navigation`): walls, the hidden obstacles, the path
+    taken, start and goal."""
+    h, w = m.occupied.shape
+    fig, ax = plt.subplots(figsize=(max(4, w * 0.4), max(3, h * 0.4)))
+    extent = (m.origin[0], m.origin[0] + w * m.cell, m.origin[1], m.origin[1] + h * m.cell)
+    ax.imshow(m.occupied, cmap="Greys", vmin=0, vmax=1.4, extent=extent, origin="upper")
+    for r, c in run["hidden"]:
+        x, y = maps.cell_center(m, (r, c))
+        ax.add_patch(plt.Rectangle((x - m.cell / 2, y - m.cell / 2), m.cell, m.cell, color="tab:red", alpha=0.7))
+    hit = run.get("collision_at")
+    driven = driven_poses(run)
+    ax.plot(driven[:, 0], driven[:, 1], "-", color="tab:blue", lw=1.5, label="base")
+    ends = np.array([maps.cell_center(m, tuple(c)) for c in run["cells"]])
+    ax.plot(ends[:, 0], ends[:, 1], "x", color="goldenrod", ms=8, mew=2, label="after each primitive")
+    last = driven[-1]
+    ending = {"success": "reached the goal", "collision": "collision here", "stuck": "stuck: no valid primitive"}
+    ax.plot(
+        last[0],
+        last[1],
+        "X",
+        color="black" if hit is None else "tab:red",
+        ms=12,
+        mew=1.5,
+        label=f"end: {ending.get(run['outcome'], 'out of primitives')}",
+    )
+    sx, sy = maps.cell_center(m, tuple(run["start"]))
+    gx, gy = maps.cell_center(m, tuple(run["goal"]))
+    ax.plot(sx, sy, "o", color="tab:green", ms=10, label="start")
+    ax.plot(gx, gy, "*", color="tab:red", ms=14, label="goal")
+    ax.set_xticks(np.arange(extent[0], extent[1] + 1e-9, m.cell), minor=True)
+    ax.set_yticks(np.arange(extent[2], extent[3] + 1e-9, m.cell), minor=True)
+    ax.grid(which="minor", color="0.85", lw=0.5)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_aspect("equal")
+    ax.set_title(
+        f"{run['outcome']}: {len(run['primitives'])} primitives, {run['replans']} replans, "
+        f"final error {run['final_error_m'] * 100:.1f} cm",
+        fontsize=9,
+    )
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -34,25 +34,23 @@ def make_mesh(n: int) -> Mesh:
     return Mesh(np.array(jax.devices()[:n]), ("batch",))
 
 
-def shardings(tree, mesh: Mesh, batch_sizes: set[int]):
-    """A NamedSharding per leaf: split along axis 0 when its length is one of `batch_sizes`, else replicated."""
+def shardings(tree, mesh: Mesh, batch_sizes: set[int], lanes: int | None = None):
+    """A NamedSharding per leaf. Without `lanes`: split along axis 0 when its length is one of
+    `batch_sizes`, else replicated. With a leading axis of `lanes` lanes (seeds, cells): whole lanes per
+    device where the device count divides `lanes`, else split along axis 1 as above."""
     n = mesh.devices.size
-    split, whole = NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec())
+    whole = NamedSharding(mesh, PartitionSpec())
+    first, second = NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec(None, "batch"))
 
     def one(leaf):
         shape = getattr(leaf, "shape", ())
-        return split if len(shape) >= 1 and shape[0] in batch_sizes and shape[0] % n == 0 else whole
+        if lanes is None:
+            return first if len(shape) >= 1 and shape[0] in batch_sizes and shape[0] % n == 0 else whole
+        if lanes % n == 0:
+            return first if len(shape) >= 1 and shape[0] == lanes else whole
+        return second if len(shape) >= 2 and shape[1] in batch_sizes and shape[1] % n == 0 else whole
 
     return jax.tree.map(one, tree)
-
-
-def batch_sizes(cfg) -> set[int]:
-    """The leading lengths that are batch axes in an agent's state: envs, and the replay capacity."""
-    algo = cfg.algo
-    sizes = {int(algo.num_envs)}
-    if hasattr(algo, "buffer_size"):
-        sizes.add(int(algo.buffer_size) // int(algo.num_envs) * int(algo.num_envs))
-    return sizes
 
 
 def shard_batch(tree, n: int):

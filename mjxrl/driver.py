@@ -1,36 +1,37 @@
-"""What the training loops of a run (`mjxrl.train`) and of a sweep's groups (`mjxrl.sweeps`) share:
-the progress display, a chunk's CSV row, the summary of evaluation episodes."""
+"""The one training driver: `train(cfgs)` takes run configs through check, build, restore, training in
+chunks, checkpoints and the final evaluation, for `python -m mjxrl.train` (one cell), `train -m` and
+`reproduce` (many) alike.
+
+The cells are grouped into compiled programs (`mjxrl.program.plan`), each trained in chunks of
+`learner.chunk_iterations`; between chunks only, every cell gets its row of `metrics.csv` and
+TensorBoard, the progress line moves, and every `checkpoint_every` chunks (and the last) each cell's
+part of the state is saved by its own checkpointer. A cell writes the run directory a run alone
+writes (`mjxrl.runs`), so every other command reads it as if it had run alone, and it ends as that run
+alone ends (to float32 rounding; tests/test_sweeps.py).
+
+`deadline` (a `time.time()`) stops at the first chunk boundary after it (one chunk at least), every cell
+saved; called again with the same cells (`resume=true`) it continues each from its checkpoints. A cell
+whose losses turn non-finite is marked `diverged` and trains on beside the others (its lane of the
+program cannot touch theirs).
+"""
 
 import datetime
+import json
 import time
+import warnings
+from collections.abc import Callable
 
 import jax
 import numpy as np
+import yaml
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn
 
-
-def random_policy(env):
-    def policy(obs, key):
-        return jax.random.uniform(key, (obs.shape[0], env.action_size), minval=-1.0, maxval=1.0)
-
-    return policy
-
-
-def summary(final: dict) -> dict:
-    """Means of an evaluation's per-episode metrics (`success_rate` for success)."""
-    final = jax.device_get(final)
-    out = {"episodes": int(final["return"].shape[0]), "mean_return": float(np.mean(final["return"]))}
-    success = final["success"] > 0 if "success" in final else None
-    if success is not None:
-        out["success_rate"] = float(np.mean(success))
-    for k, v in final.items():
-        if k in ("return", "success"):
-            continue
-        out[f"mean_{k}"] = float(np.mean(v))
-        if success is not None:
-            out[f"mean_{k}_success"] = float(np.mean(v[success])) if success.any() else None
-    return out
+from mjxrl import config, curves, report, runs
+from mjxrl.checkpoint import Checkpointer
+from mjxrl.cli import UsageError
+from mjxrl.logger import RunLogger
+from mjxrl.program import Program, plan
 
 
 def clock(seconds: float) -> str:
@@ -40,14 +41,14 @@ def clock(seconds: float) -> str:
 
 
 class Display:
-    """Progress of a run: a bar on a terminal, one plain line per chunk elsewhere (CI logs, files).
+    """Progress of training: a bar on a terminal, one plain line per chunk elsewhere (CI logs, files).
 
-    It says what the run is doing (compiling, training, evaluating), the rate and the time left from
-    the measured rate of training (compilation apart), in at most 80 columns.
+    It says what the program is doing (compiling, training, evaluating), the rate and the time left
+    from the measured rate of training (compilation apart), in at most 80 columns.
     """
 
-    def __init__(self, total_steps: int, start_steps: int = 0):
-        self.console = Console(stderr=True)
+    def __init__(self, total_steps: int, start_steps: int = 0, console: Console | None = None):
+        self.console = console or Console(stderr=True)
         self.total, self.progress, self.current = total_steps, None, None
         if self.console.is_terminal:
             self.progress = Progress(
@@ -113,14 +114,187 @@ def row(metrics: dict, seeds: int) -> dict:
     return row
 
 
-def chunk(program, state, iterations: int, display: "Display"):
-    """One training chunk of `program` (a `runs.Program` or a `sweeps.Group`), compiled first if need be:
-    (state, metrics on the host, compile seconds, training seconds)."""
-    if not program.compiled(iterations):
-        display.stage("compiling")
-    compile_s = program.compile(state, iterations)
-    display.stage("training")
+def _diverged(metrics: dict) -> bool:
+    losses = [np.asarray(v) for k, v in metrics.items() if k != "episode" and "loss" in k]
+    return any(not np.all(np.isfinite(v)) for v in losses)
+
+
+def _start(program: Program, checkpointers: list[Checkpointer], console: Console):
+    """(state, env steps it holds, wall time it had taken): every cell restored at the newest step all
+    of them hold, or all fresh."""
+    cfgs = program.cfgs
+    held = [set(c.steps()) for c in checkpointers]
+    if all(cfg.run.resume for cfg in cfgs) and all(held) and (common := set.intersection(*held)):
+        template, parts, wall = program.template(), [], 0.0
+        for cfg, ck in zip(cfgs, checkpointers, strict=True):
+            restored = ck.restore(template, at_most=max(common))
+            if restored is None:
+                raise UsageError(f"no checkpoint in {ck.directory} could be read back (see the warnings above)")
+            state, meta, step = restored
+            runs.check_resumable(meta["config"], cfg, program.learner.resumable)
+            parts.append((state, step))
+            wall = max(wall, float(meta.get("wall_time", 0.0)))
+        steps = {s for _, s in parts}
+        if len(steps) == 1:
+            step = steps.pop()
+            what = "the checkpoint" if len(cfgs) == 1 else f"{len(cfgs)} cells' checkpoints"
+            console.print(f"resumed from {what} at {step:,} env steps", highlight=False)
+            return program.place(program.join([s for s, _ in parts])), step, wall
+    what = "" if len(cfgs) == 1 else f" {len(cfgs)} cells"
+    console.print(f"initialising{what} (compiling the reset) ...", highlight=False)
+    return program.place(jax.block_until_ready(program.init())), None, 0.0
+
+
+def train_program(program: Program, deadline: float = float("inf"), console: Console | None = None) -> list[dict]:
+    """Train the cells of one program into their run directories (see the module's docstring).
+
+    Returns per cell {"run_dir", "status" (finished | stopped | diverged), "env_steps", "result"
+    (the train_eval.json content, None when stopped), "setup_seconds", "compile_seconds", "train_seconds",
+    "evaluation_seconds"}."""
+    console = console or Console(stderr=True)
+    cfgs, learner = program.cfgs, program.learner
+    where = [runs.RunDir(c.run_dir) for c in cfgs]
     tick = time.perf_counter()
-    state, metrics = program.train(state, iterations)
-    metrics = jax.device_get(metrics)
-    return state, metrics, compile_s, time.perf_counter() - tick
+    program.check()
+    checkpointers = []
+    loggers = []
+    try:
+        checkpointers = [
+            Checkpointer(w.checkpoints, keep=c.run.keep_checkpoints) for c, w in zip(cfgs, where, strict=True)
+        ]
+        state, resumed, offset = _start(program, checkpointers, console)
+        setup = time.perf_counter() - tick
+        for cfg, w in zip(cfgs, where, strict=True):
+            w.path.mkdir(parents=True, exist_ok=True)
+            w.config.write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+        start = env_steps(state)
+        loggers = [RunLogger(w.metrics, w.tensorboard, resume_from=resumed) for w in where]
+        total, first = learner.total_steps, cfgs[0]
+        seeds = f" x {program.seeds} seeds" if program.seeds > 1 else ""
+        if len(cfgs) == 1:
+            what = f"{total:,} env steps{seeds} -> {where[0].path}"
+        else:
+            differ = ", ".join(["seed", *program.varying])
+            what = f"{len(cfgs)} cells{seeds} x {total:,} env steps (cells differ in {differ})"
+        console.print(f"[bold]{first.algo_name}[/] on [bold]{first.env_name}[/]: {what}", highlight=False)
+        display = Display(total, start, console)
+        diverged = [False] * len(cfgs)
+        train_time = compile_time = 0.0
+        trained, chunk, stopped = 0, 0, False
+        try:
+            while (done := learner.iterations_done(env_steps(state))) < learner.iterations:
+                iterations = min(learner.chunk_iterations, learner.iterations - done)
+                if not program.compiled(iterations):
+                    display.stage("compiling")
+                compile_time += program.compile(state, iterations)
+                display.stage("training")
+                clock_start = time.perf_counter()
+                state, metrics = program.train(state, iterations)
+                metrics = jax.device_get(metrics)
+                elapsed = time.perf_counter() - clock_start
+                train_time += elapsed
+                chunk += 1
+                trained += iterations * learner.steps_per_iteration
+                steps = env_steps(state)
+                wall = round(offset + setup + compile_time + train_time, 3)
+                rate = iterations * learner.steps_per_iteration * program.seeds / elapsed
+                rows = []
+                for i in range(len(cfgs)):
+                    m = program.cell(metrics, i)
+                    diverged[i] |= _diverged(m)
+                    rows.append(
+                        {"env_steps": steps, "wall_time": wall, "steps_per_second": rate, **row(m, program.seeds)}
+                    )
+                    loggers[i].log(rows[-1])
+                with np.errstate(all="ignore"), warnings.catch_warnings():
+                    warnings.simplefilter("ignore", RuntimeWarning)  # no cell ended an episode: NaN
+                    keys = [k for k in ("return", "success_rate") if k in rows[0]]
+                    mean = {k: float(np.nanmean([r[k] for r in rows])) for k in keys}
+                eta = (total - steps) * train_time / max(trained, 1)
+                display.update({"env_steps": steps, "steps_per_second": rate * len(cfgs), **mean}, eta)
+                last = done + iterations == learner.iterations
+                if chunk % first.run.checkpoint_every == 0 or last or time.time() >= deadline:
+                    for i, cfg in enumerate(cfgs):
+                        meta = {"env_steps": steps, "wall_time": wall, "config": cfg.to_dict()}
+                        checkpointers[i].save(steps, program.cell(state, i), meta)
+                if time.time() >= deadline and not last:
+                    stopped = True
+                    break
+            if not stopped:
+                display.stage("evaluating")
+        finally:
+            display.close()
+    finally:
+        for x in (*loggers, *checkpointers):
+            x.close()
+    steps = env_steps(state)
+    eval_tick = time.perf_counter()
+    if stopped:
+        console.print(f"stopped at the time limit after {steps:,} env steps; resume=true continues", highlight=False)
+        results = [None] * len(cfgs)
+    else:
+        cells = "" if len(cfgs) == 1 else f" of each of {len(cfgs)} cells"
+        console.print(f"evaluating the policy{cells} on {first.run.eval_episodes} episodes ...", highlight=False)
+        results = program.final_evaluation(state)
+    evaluation = time.perf_counter() - eval_tick
+    out = []
+    for i, w in enumerate(where):
+        result = results[i]
+        if result is not None:
+            result.update(
+                env_steps=steps,
+                train_seconds=round(train_time, 2),
+                setup_seconds=round(setup + compile_time, 2),
+                cells_in_program=len(cfgs),
+                diverged=diverged[i],
+            )
+            w.train_eval.write_text(json.dumps(result, indent=2) + "\n")
+            curves.learning_curves([w.path], w.curves, [w.path.name])
+            report.write(w.path)
+        status = "diverged" if diverged[i] else ("stopped" if stopped else "finished")
+        out.append(
+            {
+                "run_dir": str(w.path),
+                "status": status,
+                "env_steps": steps,
+                "result": result,
+                "setup_seconds": round(setup, 2),
+                "compile_seconds": round(compile_time, 2),
+                "train_seconds": round(train_time, 2),
+                "evaluation_seconds": round(evaluation, 2),
+            }
+        )
+    return out
+
+
+def train(
+    cfgs: list[config.Config],
+    deadline: float = float("inf"),
+    console: Console | None = None,
+    after: Callable[[list[int], list[dict]], None] | None = None,
+) -> list[dict]:
+    """Train every cell of `cfgs`: every directory and resumed configuration checked first, then
+    program after program (`train_program`), `after(indices, outcomes)` called after each; the
+    per-cell outcomes in the order of `cfgs`. Programs left when `deadline` passes (after one chunk at
+    least) or after a program stopped are not started, their cells "pending"."""
+    console = console or Console(stderr=True)
+    for cfg in cfgs:
+        runs.check_start(cfg)
+    groups = plan(cfgs)
+    programs = [Program([cfgs[i] for i in index]) for index in groups]
+    for p in programs:
+        for cfg in p.cfgs:
+            runs.check_saved_config(cfg, p.learner.resumable)
+    out: list[dict | None] = [None] * len(cfgs)
+    for n, (index, p) in enumerate(zip(groups, programs, strict=True)):
+        if n and (time.time() >= deadline or any(o and o["status"] == "stopped" for o in out)):
+            break
+        if len(groups) > 1:
+            first = p.cfgs[0]
+            console.print(f"[program {n + 1}/{len(groups)}] {first.algo_name} on {first.env_name}: {len(p)} cell(s)")
+        outcomes = train_program(p, deadline, console)
+        for i, outcome in zip(index, outcomes, strict=True):
+            out[i] = outcome
+        if after is not None:
+            after(index, outcomes)
+    return [o or {"run_dir": str(c.run_dir), "status": "pending"} for o, c in zip(out, cfgs, strict=True)]

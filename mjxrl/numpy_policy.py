@@ -11,24 +11,26 @@ from pathlib import Path
 
 import numpy as np
 
-_BINARY = {
-    "add": np.add,
-    "sub": np.subtract,
-    "mul": np.multiply,
-    "div": np.divide,
-    "max": np.maximum,
-    "min": np.minimum,
-    "pow": np.power,
+# The elementwise operations a program may hold: name -> (its ONNX operator, or None where the
+# exporter writes it as two, its NumPy function). The exporter traces and writes exactly these.
+BINARY = {
+    "add": ("Add", np.add),
+    "sub": ("Sub", np.subtract),
+    "mul": ("Mul", np.multiply),
+    "div": ("Div", np.divide),
+    "max": ("Max", np.maximum),
+    "min": ("Min", np.minimum),
+    "pow": ("Pow", np.power),
 }
-_UNARY = {
-    "neg": np.negative,
-    "tanh": np.tanh,
-    "exp": np.exp,
-    "log": np.log,
-    "sqrt": np.sqrt,
-    "abs": np.abs,
-    "rsqrt": lambda x: 1.0 / np.sqrt(x),
-    "logistic": lambda x: 1.0 / (1.0 + np.exp(-x)),
+UNARY = {
+    "neg": ("Neg", np.negative),
+    "tanh": ("Tanh", np.tanh),
+    "exp": ("Exp", np.exp),
+    "log": ("Log", np.log),
+    "sqrt": ("Sqrt", np.sqrt),
+    "abs": ("Abs", np.abs),
+    "rsqrt": (None, lambda x: 1.0 / np.sqrt(x)),
+    "logistic": ("Sigmoid", lambda x: 1.0 / (1.0 + np.exp(-x))),
 }
 
 
@@ -39,10 +41,10 @@ def run_op(op: dict, args: list[np.ndarray], batch: int) -> list[np.ndarray]:
     def shape(s):
         return tuple(batch if d == "B" else d for d in s)
 
-    if name in _BINARY:
-        return [_BINARY[name](args[0], args[1]).astype(np.float32)]
-    if name in _UNARY:
-        return [_UNARY[name](args[0]).astype(np.float32)]
+    if name in BINARY:
+        return [BINARY[name][1](args[0], args[1]).astype(np.float32)]
+    if name in UNARY:
+        return [UNARY[name][1](args[0]).astype(np.float32)]
     if name == "integer_pow":
         return [np.power(args[0], p["y"]).astype(np.float32)]
     if name == "matmul":

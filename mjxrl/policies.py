@@ -83,7 +83,7 @@ def load_state(bundle: Path) -> runs.Run:
             raise cli.UsageError(f"{bundle} is not a policy bundle: {name} is missing")
     cfg = config.from_saved(yaml.safe_load((bundle / "config.yaml").read_text()), bundle)
     env, learner = runs.build(cfg, check=False)
-    template = runs.Program(learner, 1).template(cfg.run.seed)
+    template = runs.template(learner)
     leaves, treedef = jax.tree.flatten(template)
     with np.load(bundle / "policy.npz", allow_pickle=False) as saved:
         values = dict(saved)

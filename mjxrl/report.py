@@ -1,6 +1,7 @@
-"""`DIR/report.md`, a run's page: its config, final metrics, learning curves, videos, evaluation.
+"""`DIR/report.md`, a run's page: its config, final metrics, learning curves, videos, evaluation;
+and `write_evaluation`, the one writer of an evaluation into a run.
 
-Written by `python -m mjxrl.train` at the end of a run and again by `python -m mjxrl.evaluate`
+The report is written at the end of training and again with every evaluation written into the run
 (with the evaluation's table and videos), from the files the run directory holds.
 """
 
@@ -9,9 +10,8 @@ from pathlib import Path
 
 import yaml
 
+from mjxrl import tables
 from mjxrl.runs import RunDir
-
-KEY_ALGO = ("total_steps", "num_envs", "batch_size", "learning_rate", "unroll_length", "discount")
 
 
 def write(run_dir: Path) -> Path:
@@ -22,7 +22,7 @@ def write(run_dir: Path) -> Path:
     lines = [f"# {algo['name']} on {env['name']}", "", f"Run directory `{run_dir}`.", "", "## Config", ""]
     lines += ["| key | value |", "| --- | --- |"]
     lines += [f"| seed | {cfg.get('seed')} |", f"| seeds | {cfg.get('seeds')} |", f"| network | {cfg.get('network')} |"]
-    lines += [f"| algo.{k} | {algo[k]} |" for k in KEY_ALGO if k in algo]
+    lines += [f"| algo.{k} | {v} |" for k, v in algo.items() if k != "name"]
     lines += [f"| env.{k} | {v} |" for k, v in env.items() if k != "name"]
     lines += ["", "Full config: `config.yaml`.", ""]
     if where.train_eval.is_file():
@@ -51,3 +51,17 @@ def write(run_dir: Path) -> Path:
         lines += ["## Evaluation", ""] + [("#" + line if line.startswith("#") else line) for line in body] + [""]
     where.report.write_text("\n".join(lines) + "\n")
     return where.report
+
+
+def write_evaluation(run_dir: Path, result: dict, path: Path | None = None) -> Path:
+    """An evaluation into a run: `path` (default DIR/evaluation.json), its markdown beside it (the
+    papers' figures beside ours), and, when it is the run's own, the report's Evaluation section.
+    `python -m mjxrl.evaluate`, `reproduce` and the benchmarks all write through this."""
+    where = RunDir(run_dir)
+    path = Path(path) if path is not None else where.evaluation
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(result, indent=2) + "\n")
+    path.with_suffix(".md").write_text(tables.markdown(result))
+    if path.resolve() == where.evaluation.resolve():
+        write(run_dir)
+    return path

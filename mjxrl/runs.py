@@ -1,6 +1,6 @@
 """A run directory, and the one way to build, start, resume and load a training run.
 
-`python -m mjxrl.train` writes into `hydra.run.dir=DIR`:
+`python -m mjxrl.train` writes into `run_dir=DIR`:
 
     config.yaml          the resolved configuration (`Config.to_dict`)
     metrics.csv          one row per training chunk (tensorboard/ holds the same scalars)
@@ -14,7 +14,6 @@ function that reads a run goes through `load` here.
 """
 
 import dataclasses
-import time
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -23,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 import yaml
 
-from mjxrl import config, distributed
+from mjxrl import config
 from mjxrl.checkpoint import Checkpointer
 from mjxrl.cli import UsageError
 from mjxrl.registry import ALGOS, ENVS
@@ -74,65 +73,19 @@ def commit(tree):
     return jax.device_put(tree, jax.local_devices()[0])
 
 
-class Program:
-    """The compiled pieces of one run: for one seed, or vmapped over `seeds` independent seeds."""
-
-    def __init__(self, learner, seeds: int, mesh=None, batch_sizes=()):
-        self.learner, self.seeds = learner, seeds
-        self.init = jax.vmap(learner.init) if seeds > 1 else learner.init
-        self._train: dict[int, object] = {}
-        self.mesh, self.batch_sizes = mesh, set(batch_sizes)
-
-    def place(self, state):
-        """The state on the mesh (split along its batch axes), or committed to this process' device."""
-        if self.mesh is None:
-            return commit(state)
-        return jax.device_put(state, distributed.shardings(state, self.mesh, self.batch_sizes))
-
-    def keys(self, seed: int) -> jax.Array:
-        """Seed i of a multi-seed run draws what a single run with `seed + i` draws."""
-        if self.seeds == 1:
-            return jax.random.PRNGKey(seed)
-        return jnp.stack([jax.random.PRNGKey(seed + i) for i in range(self.seeds)])
-
-    def template(self, seed: int):
-        """The state's shapes and dtypes (nothing computed)."""
-        return jax.eval_shape(self.init, self.keys(seed))
-
-    def compiled(self, iterations: int) -> bool:
-        return iterations in self._train
-
-    def compile(self, state, iterations: int) -> float:
-        """Compile the chunk of `iterations` iterations (once); the seconds it took."""
-        if self.compiled(iterations):
-            return 0.0
-        tick = time.perf_counter()
-        fn = lambda s: self.learner.train(s, iterations)  # noqa: E731
-        fn = jax.vmap(fn) if self.seeds > 1 else fn
-        if self.mesh is None:
-            self._train[iterations] = jax.jit(fn).lower(state).compile()
-        else:  # one SPMD program; the state keeps its layout from chunk to chunk
-            layout = distributed.shardings(state, self.mesh, self.batch_sizes)
-            self._train[iterations] = (
-                jax.jit(fn, in_shardings=(layout,), out_shardings=(layout, None)).lower(state).compile()
-            )
-        return time.perf_counter() - tick
-
-    def train(self, state, iterations: int):
-        return self._train[iterations](state)
+def template(learner, seeds: int = 1):
+    """The shapes and dtypes of a run's state (of `seeds` seeds side by side); nothing is computed."""
+    if seeds == 1:
+        return jax.eval_shape(learner.init, jax.random.PRNGKey(0))
+    return jax.eval_shape(jax.vmap(learner.init), jnp.stack([jax.random.PRNGKey(j) for j in range(seeds)]))
 
 
-# Keys that may differ between a run and its continuation; anything else changes what the saved
-# state means (its shapes, or the experiment it belongs to).
-RESUMABLE = (
-    "algo.total_steps",
-    "algo.num_chunks",
-    "resume",
-    "run_dir",
-    "checkpoint_every",
-    "keep_checkpoints",
-    "devices",
-)
+# Top-level keys that may differ between a run and its continuation; anything else, and any key of the
+# algorithm's config that its learner does not declare `resumable`, changes what the saved state
+# means (its shapes, or the experiment it belongs to).
+RESUMABLE = ("resume", "run_dir", "checkpoint_every", "keep_checkpoints", "devices")
+# what a run directory holds once a run has started in it
+RUN_FILES = ("config.yaml", "metrics.csv", "train_eval.json", "checkpoints")
 
 
 def _flat(d: dict, prefix: str = "") -> dict:
@@ -145,21 +98,23 @@ def _flat(d: dict, prefix: str = "") -> dict:
     return out
 
 
-def check_resumable(saved: dict, cfg: config.Config) -> None:
-    """Refuse (one line, the first key that differs) to continue a run saved with `saved` under `cfg`.
-    A key the saved config lacks (one added since it was written) reads as its default."""
+def check_resumable(saved: dict, cfg: config.Config, resumable: tuple[str, ...] = ()) -> None:
+    """Refuse (one line, the first key that differs) to continue a run saved with `saved` under `cfg`;
+    `resumable` names the algorithm's keys that may change. A key the saved config lacks (one added
+    since it was written) reads as its default."""
     now, then = _flat(cfg.to_dict()), _flat(saved)
     try:
         then = {**_flat(config.from_saved(saved, Path(cfg.run_dir)).to_dict()), **then}
     except (config.ConfigError, KeyError, TypeError, ValueError):  # not readable as a config: compare as saved
         pass
+    free = (*RESUMABLE, *(f"algo.{k}" for k in resumable))
     for key in dict.fromkeys([*then, *now]):
-        if key in RESUMABLE:
+        if key in free:
             continue
         if now.get(key) != then.get(key):
             raise UsageError(
                 f"cannot resume {cfg.run_dir}: it was trained with {key}={then.get(key)!r}, not {now.get(key)!r}; "
-                f"only {', '.join(k for k in RESUMABLE if '.' in k)} may change on resume"
+                f"only {', '.join(k for k in free if '.' in k) or 'the run settings'} may change on resume"
             )
 
 
@@ -172,37 +127,35 @@ def checkpoint_steps(directory: Path) -> list[int]:
     return sorted(int(p.name) for p in directory.iterdir() if p.is_dir() and p.name.isdigit())
 
 
-def check_start(cfg: config.Config, steps: list[int]) -> None:
-    """What a directory allows before anything is read or written: a new run needs a directory
-    without checkpoints; `resume=true` needs checkpoints and the same configuration (or a new, empty
-    directory, where the run simply starts)."""
+def check_start(cfg: config.Config) -> None:
+    """What a directory allows before anything is read or written: a new run needs a directory that
+    holds no run; `resume=true` needs checkpoints (or a new, empty directory, where the run simply
+    starts)."""
     where = RunDir(cfg.run_dir)
+    steps = checkpoint_steps(where.checkpoints)
     if steps and not cfg.run.resume:
         raise UsageError(
             f"{cfg.run_dir} already holds checkpoints (env steps {', '.join(map(str, steps))}); "
-            "pass resume=true to continue that run, or choose another hydra.run.dir"
+            "pass resume=true to continue that run, or choose another run_dir"
         )
-    if not cfg.run.resume:
-        return
-    if not steps:
-        if cfg.run_dir.exists() and any(cfg.run_dir.iterdir()):
-            raise UsageError(
-                f"resume=true but {cfg.run_dir} holds no checkpoint to resume from (is it the run's directory?); "
-                "drop resume=true to start a new run there"
-            )
-        return
-    if where.config.is_file():
-        check_resumable(yaml.safe_load(where.config.read_text()), cfg)
+    held = [name for name in RUN_FILES if (where.path / name).exists()]
+    if not cfg.run.resume and held:
+        raise UsageError(
+            f"{cfg.run_dir} already holds a run's files ({', '.join(held)}); choose another run_dir "
+            "(nothing is overwritten)"
+        )
+    if cfg.run.resume and not steps and where.path.exists() and any(where.path.iterdir()):
+        raise UsageError(
+            f"resume=true but {cfg.run_dir} holds no checkpoint to resume from (is it the run's directory?); "
+            "drop resume=true to start a new run there"
+        )
 
 
-def restore(program: Program, checkpointer: Checkpointer, cfg: config.Config):
-    """(state, env steps) of the newest readable checkpoint, its saved config checked again."""
-    restored = checkpointer.restore(program.template(cfg.run.seed))
-    if restored is None:
-        raise UsageError(f"no checkpoint in {checkpointer.directory} could be read back (see the warnings above)")
-    state, meta, step = restored
-    check_resumable(meta["config"], cfg)
-    return state, step
+def check_saved_config(cfg: config.Config, resumable: tuple[str, ...] = ()) -> None:
+    """A resume's configuration against the one its directory was trained with (`check_resumable`)."""
+    where = RunDir(cfg.run_dir)
+    if cfg.run.resume and where.config.is_file() and checkpoint_steps(where.checkpoints):
+        check_resumable(yaml.safe_load(where.config.read_text()), cfg, resumable)
 
 
 class Run(NamedTuple):
@@ -237,10 +190,9 @@ def load(run_dir: Path, seed_index: int = 0) -> Run:
     if not 0 <= seed_index < cfg.run.seeds:
         raise UsageError(f"seed_index must be in [0, {cfg.run.seeds}), got {seed_index}")
     env, learner = build(cfg, check=False)  # it was checked before it trained
-    program = Program(learner, cfg.run.seeds)
     checkpointer = Checkpointer(RunDir(run_dir).checkpoints, keep=cfg.run.keep_checkpoints, create=False)
     try:
-        restored = checkpointer.restore(program.template(cfg.run.seed))
+        restored = checkpointer.restore(template(learner, cfg.run.seeds))
     finally:
         checkpointer.close()
     if restored is None:

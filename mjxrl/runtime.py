@@ -13,10 +13,17 @@ commands:
 - with `MJXRL_DISTRIBUTED=1`, `jax.distributed.initialize()` for runs over several hosts (the
   coordinator from JAX_COORDINATOR_ADDRESS, JAX_NUM_PROCESSES and JAX_PROCESS_ID, or a cluster's own
   variables, which jax detects).
+
+`provenance()` is what every results file records of the process that wrote it (the command, the
+device, the date, the versions): the benchmarks' JSON and the tables' JSON share it.
 """
 
+import datetime
 import importlib.util
 import os
+import platform
+import sys
+from importlib import metadata
 from pathlib import Path
 
 _CPU_FLAG = "--xla_cpu_use_fusion_emitters=false"
@@ -43,3 +50,29 @@ def configure() -> None:
     if os.environ.get("MJXRL_DISTRIBUTED") == "1":
         jax.distributed.initialize()
     jax.config.update("jax_default_matmul_precision", "highest")
+
+
+PACKAGES = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "brax", "flax", "optax", "orbax-checkpoint")
+
+
+def versions() -> dict:
+    out = {"python": platform.python_version()}
+    for name in PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def provenance() -> dict:
+    """The command line, the date (UTC), the first device, the device count and the versions."""
+    import jax
+
+    device = jax.devices()[0]
+    return {
+        "command": " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
+        "date": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        "device": {"platform": device.platform, "device_kind": device.device_kind, "device_count": jax.device_count()},
+        "versions": versions(),
+    }

@@ -15,6 +15,8 @@ import numpy as np
 
 from envs import episodes
 from envs.base import Camera, Marker
+from mjxrl import curves
+from planners import maps
 
 GEOMS = {
     "box": mujoco.mjtGeom.mjGEOM_BOX,
@@ -116,3 +118,27 @@ def episodes_gifs(env, act, states, out_dir: Path, prefix: str = "episode") -> l
         gif = write_gif(model, qpos, env.camera(info), captions, Path(out_dir) / f"{prefix}_{i}.gif", env.markers(info))
         out.append(str(gif))
     return out
+
+
+def navigation(m: maps.Map, env, run: dict, path: Path, fps: int = 10) -> None:
+    """A GIF of one navigation run (`mjxrl.navigation`) rendered with MuJoCo: the base, the map's walls
+    (grey), the obstacles the map does not show (red, drawn from the start though the robot only learns
+    of them on the way), the goal (green)."""
+    h, w = m.occupied.shape
+    hidden = {tuple(c) for c in run["hidden"]}
+    blocks = m.occupied.copy()
+    for r, c in hidden:
+        blocks[r, c] = True
+    markers = []
+    for r, c in np.argwhere(blocks):
+        x, y = maps.cell_center(m, (r, c))
+        rgba = (0.85, 0.15, 0.1, 1) if (r, c) in hidden else (0.45, 0.45, 0.5, 1)
+        markers.append(Marker("box", (m.cell / 2, m.cell / 2, 0.15), rgba, (x, y, 0.15)))
+    gx, gy = maps.cell_center(m, tuple(run["goal"]))
+    markers.append(Marker("cylinder", (0.1, 0.002, 0.0), (0.1, 0.7, 0.2, 1), (gx, gy, 0.002)))
+    center = (m.origin[0] + w * m.cell / 2, m.origin[1] + h * m.cell / 2, 0.0)
+    camera = Camera(lookat=center, distance=1.2 * max(w, h) * m.cell, azimuth=90.0, elevation=-60.0)
+    poses = curves.driven_poses(run)
+    summary = f"{run['outcome']} ({len(run['primitives'])} primitives, {run['replans']} replans)"
+    captions = [f"t = {k * env.dt:5.1f} s   {summary}" for k in range(len(poses))]
+    write_gif(env.render_model(), poses, camera, captions, path, markers, fps=fps, fill=(0, 0, 0))

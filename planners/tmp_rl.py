@@ -15,7 +15,7 @@ map) delivers an object: from its start room to the pickup room, then to the del
 - R-learning: update (1) of the slides on every executed transition, with learning rates alpha and
   beta; `R(s, a)` and the gain `rho(s, a)` (indexed by state and action, as the plan quality sums it).
 - Execution (`Office.execute`): each transition's motion time, either measured in the physics (the
-  hierarchical navigation in MJX, `mjxrl.navigate.cell_mover`, passed in as `motion`) or from the
+  hierarchical navigation in MJX, `mjxrl.navigation.cell_mover`, passed in as `motion`) or from the
   grid (the value-iteration trajectory's primitives x `seconds_per_primitive`, 10 s each); crossing a
   crowded corridor multiplies it by a factor drawn from U(1, crowd), and a closed door (open with its
   probability on each attempt) costs `closed_wait_s` before it is opened. Reward = -execution time.

@@ -61,10 +61,9 @@ TINY_PANDA += ["eval_episodes=4"]
 
 
 def _train(run_dir, overrides):
-    from mjxrl import config, runs, train
+    from mjxrl import config, driver
 
-    cfg = config.load([*overrides, f"hydra.run.dir={run_dir}"])
-    train.run(cfg, *runs.build(cfg))
+    driver.train([config.load([*overrides, f"run_dir={run_dir}"])])
     return run_dir
 
 

@@ -14,19 +14,16 @@ SCRIPT = textwrap.dedent(
     import os
     os.environ["XLA_FLAGS"] = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"
     import jax, jax.numpy as jnp, numpy as np
-    from mjxrl import config, distributed, runs, runtime, train
+    from mjxrl import config, distributed, program, runs, runtime
     runtime.configure()  # the commands' settings, and the test run's compilation cache
     from planners.sampling import PlannerConfig, env_problems, solve
     assert jax.device_count() == 4, jax.devices()
 
     def chunk(overrides, n):
-        cfg = config.load(overrides + [f"devices={n}"])
-        env, learner = runs.build(cfg)
-        mesh = distributed.make_mesh(n) if n > 1 else None
-        program = runs.Program(learner, 1, mesh, distributed.batch_sizes(cfg))
-        state = program.place(jax.jit(program.init)(program.keys(0)))
-        program.compile(state, 2)
-        state, _ = program.train(state, 2)
+        p = program.Program([config.load(overrides + [f"devices={n}"])])
+        state = p.place(p.init())
+        p.compile(state, 2)
+        state, _ = p.train(state, 2)
         return state
 
     for overrides in (

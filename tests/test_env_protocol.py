@@ -14,7 +14,7 @@ from mujoco import mjx
 
 from envs import episodes
 from envs.base import Marker, Protocol, Task
-from mjxrl import config, evaluate, runs, train
+from mjxrl import config, driver, evaluate
 from mjxrl.registry import ENVS
 
 TOY_XML = """
@@ -101,9 +101,8 @@ def puck_run(tmp_path_factory):
         ENVS.register("puck", PuckConfig, PuckReach, evaluation=Protocol("puck", _evaluate, _starts))
     run_dir = tmp_path_factory.mktemp("puck")
     overrides = ["env=puck", "algo=ppo", "algo.num_envs=16", "algo.unroll_length=10", "algo.num_minibatches=2"]
-    overrides += ["algo.total_steps=4800", "algo.num_chunks=3", "eval_episodes=32", f"hydra.run.dir={run_dir}"]
-    cfg = config.load(overrides)
-    train.run(cfg, *runs.build(cfg))
+    overrides += ["algo.total_steps=4800", "algo.num_chunks=3", "eval_episodes=32", f"run_dir={run_dir}"]
+    driver.train([config.load(overrides)])
     return run_dir
 
 

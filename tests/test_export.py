@@ -9,7 +9,7 @@ import numpy as np
 import onnxruntime as ort
 import pytest
 
-from mjxrl import config, export, runs
+from mjxrl import config, export, exporter, runs
 from mjxrl.numpy_policy import NumpyPolicy
 
 
@@ -33,8 +33,8 @@ def learner_state(overrides):
 def test_onnx_and_numpy_agree_with_jax(overrides, tmp_path):
     env, learner, state = learner_state(overrides)  # fresh networks; the trained run below has real statistics
     fn = jax.jit(lambda obs: learner.policy(state, obs))
-    files, error, scale = export.write(fn, env, "onnx", tmp_path)
-    export.write(fn, env, "npz", tmp_path)
+    files, error, scale = exporter.write(fn, env, "onnx", tmp_path)
+    exporter.write(fn, env, "npz", tmp_path)
     assert error <= 1e-5 and files == ["policy.onnx"]
     obs = (np.random.default_rng(1).standard_normal((33, env.observation_size)) * 3.0).astype(np.float32)
     want = np.asarray(fn(jnp.asarray(obs)))

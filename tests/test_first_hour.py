@@ -20,7 +20,7 @@ from agents import rollout
 from envs.brax_env import BraxConfig, BraxEnv
 from envs.omni.primitive import OmniPrimitive, PrimitiveConfig
 from envs.panda.reach import PandaReach, ReachConfig
-from mjxrl import cli, config, curves, driver, evaluate, logger, navigate, plan, plot, runs, train
+from mjxrl import cli, config, curves, driver, evaluate, logger, navigate, navigation, plan, plot, runs, train
 from planners import grid_vi, maps
 from robots import omni
 
@@ -49,7 +49,7 @@ def test_resume_with_another_config_names_the_key(tiny_omni_run, tiny_omni_overr
         tiny_omni_overrides if change[0].startswith("algo.") else ["eval_episodes=4", "env=omni_primitive", "algo=ppo"]
     )
     argv = [a for a in base if a.split("=")[0] not in {c.split("=")[0] for c in change}] + change
-    assert train.main([*argv, "resume=true", f"hydra.run.dir={tiny_omni_run}"]) == 2
+    assert train.main([*argv, "resume=true", f"run_dir={tiny_omni_run}"]) == 2
     err = _one_line_error(capsys, key)
     assert "cannot resume" in err and "Traceback" not in err
 
@@ -58,12 +58,12 @@ def test_resume_without_checkpoints_refuses_a_used_directory(tmp_path, tiny_omni
     used = tmp_path / "typo"
     used.mkdir()
     (used / "notes.txt").write_text("not a run\n")
-    assert train.main([*tiny_omni_overrides, "resume=true", f"hydra.run.dir={used}"]) == 2
+    assert train.main([*tiny_omni_overrides, "resume=true", f"run_dir={used}"]) == 2
     _one_line_error(capsys, "holds no checkpoint to resume from")
     assert not (used / "checkpoints").exists() and not (used / "config.yaml").exists()
     # a new, empty directory is where a first run of a resumable job starts
-    fresh = config.load([*tiny_omni_overrides, "resume=true", f"hydra.run.dir={tmp_path / 'new'}"])
-    runs.check_start(fresh, [])
+    fresh = config.load([*tiny_omni_overrides, "resume=true", f"run_dir={tmp_path / 'new'}"])
+    runs.check_start(fresh)
 
 
 # 2. what the README's first commands promise is installed by them --------------------------------
@@ -102,10 +102,10 @@ def test_a_collision_is_drawn_where_it_happened(tmp_path):
 
     starts, goals = np.array([[0, 17]]), np.array([[8, 0]])
     hidden = np.zeros((1, *m.occupied.shape), bool)
-    res = navigate.navigate(m, swerve, env, starts, goals, hidden, grid_vi.GridConfig(), 1.25, 10)
+    res = navigation.navigate(m, swerve, env, starts, goals, hidden, grid_vi.GridConfig(), 1.25, 10)
     run = res["per_run"][0]
     assert run["outcome"] == "collision" and run["time_to_goal_s"] is None
-    driven = navigate.driven_poses(run)
+    driven = curves.driven_poses(run)
     assert len(driven) == run["collision_at"] + 1 <= len(run["poses"])
     h, w = m.occupied.shape
     cells = [maps.world_to_cell(m, (x, y)) for x, y, _ in driven]
@@ -113,7 +113,7 @@ def test_a_collision_is_drawn_where_it_happened(tmp_path):
     touch = maps.disc_hits(m, m.occupied, driven[:, :2], omni.BASE_RADIUS)  # the footprint (tests/test_footprint.py)
     assert not inside[-1] or touch[-1], "the drawn path ends in the collision"
     assert inside[:-1].all() and not touch[:-1].any(), "and is free before it"
-    navigate.plot(m, run, tmp_path / "nav.png")
+    curves.navigation(m, run, tmp_path / "nav.png")
     assert (tmp_path / "nav.png").stat().st_size > 10_000
 
 
@@ -285,7 +285,7 @@ def test_every_command_has_help_listing_its_keys_with_defaults(capsys):
     from mjxrl import export
 
     for main, keys in (
-        (train.main, ["seed=0", "algo.total_steps=200000", "env.max_speed=0.2", "hydra.run.dir="]),
+        (train.main, ["seed=0", "algo.total_steps=200000", "env.max_speed=0.2", "run_dir="]),
         (evaluate.main, ["run=DIR", "n_configs=500", "planner.nodes=1024"]),
         (export.main, ["format=onnx", "seed_index=0"]),
         (plan.main, ["planner=rrtc", "map=FILE", "grid.discount=0.95"]),
@@ -306,7 +306,7 @@ def test_multirun_sweeps_every_combination(tmp_path, tiny_omni_overrides, capsys
         ["algo=td3", "seed=1"],
     ]
     sweep = tmp_path / "sweep"
-    assert train.main(["-m", *tiny_omni_overrides, "seed=3,4", f"hydra.sweep.dir={sweep}"]) == 0
+    assert train.main(["-m", *tiny_omni_overrides, "seed=3,4", f"run_dir={sweep}"]) == 0
     jobs = yaml.safe_load((sweep / "multirun.yaml").read_text())
     assert [j[-1] for j in jobs.values()] == ["seed=3", "seed=4"]
     for i, seed in enumerate((3, 4)):
@@ -316,7 +316,7 @@ def test_multirun_sweeps_every_combination(tmp_path, tiny_omni_overrides, capsys
     assert a["policy"] != b["policy"] or a["random_policy"] == b["random_policy"]
     # every job is checked before the first one starts
     capsys.readouterr()
-    assert train.main(["-m", *tiny_omni_overrides, "seed=5,x", f"hydra.sweep.dir={tmp_path / 'bad'}"]) == 2
+    assert train.main(["-m", *tiny_omni_overrides, "seed=5,x", f"run_dir={tmp_path / 'bad'}"]) == 2
     _one_line_error(capsys, "seed must be an integer")
     assert not (tmp_path / "bad").exists()
 

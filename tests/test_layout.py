@@ -42,6 +42,38 @@ def test_no_module_imports_a_higher_floor_or_a_neighbour(package):
     assert not offending, offending
 
 
+def _command_imports(path: Path) -> set[str]:
+    """The commands of `mjxrl.COMMANDS` that a file imports, at any depth."""
+    from mjxrl import COMMANDS
+
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            found |= {a.name.split(".")[1] for a in node.names if a.name.startswith("mjxrl.") and "." in a.name}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            if node.module == "mjxrl":
+                found |= {a.name for a in node.names}
+            elif node.module.startswith("mjxrl."):
+                found.add(node.module.split(".")[1])
+    return found & set(COMMANDS)
+
+
+def test_commands_are_thin_doors_that_nothing_imports():
+    """Each command parses its words and calls the library; no library module and no benchmark imports a
+    command (the tests do, to run them in-process); every module with a `__main__` is a command."""
+    from mjxrl import COMMANDS
+
+    sources = [p for pkg in (*sorted(OURS), "benchmarks") for p in sorted((ROOT / pkg).rglob("*.py"))]
+    offending = {str(p.relative_to(ROOT)): sorted(_command_imports(p)) for p in sources if _command_imports(p)}
+    assert not offending, offending
+    for path in sorted((ROOT / "mjxrl").glob("*.py")):
+        text = path.read_text()
+        if path.stem in COMMANDS:
+            assert "def main(" in text and len(text.splitlines()) <= 90, (path.name, len(text.splitlines()))
+        else:
+            assert "__main__" not in text, f"{path.name} runs as a command but is not in mjxrl.COMMANDS"
+
+
 def _run(code: str) -> str:
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}  # as a fresh process would start
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, env=env)

@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mjxrl import navigate, primitives
+from mjxrl import curves, navigate, navigation, primitives, video
 from planners import grid_vi, maps
 from robots import omni
 
@@ -40,9 +40,9 @@ def result():
     first = grid_vi.solve_batch(jnp.asarray(np.repeat(plan_map[None], 3, 0)), jnp.asarray(goals), cfg)
     rng = np.random.default_rng(0)
     hidden = np.stack(
-        [navigate.place_obstacles(m, np.asarray(first.policy[i]), starts[i], goals[i], 2, rng, cfg) for i in range(3)]
+        [navigation.place_obstacles(m, np.asarray(first.policy[i]), starts[i], goals[i], 2, rng, cfg) for i in range(3)]
     )
-    return m, lib.env, hidden, navigate.navigate(m, lib.act, lib.env, starts, goals, hidden, cfg, 1.5, 40)
+    return m, lib.env, hidden, navigation.navigate(m, lib.act, lib.env, starts, goals, hidden, cfg, 1.5, 40)
 
 
 def test_runs_reach_their_goals_around_obstacles_they_meet(result):
@@ -63,11 +63,11 @@ def test_runs_reach_their_goals_around_obstacles_they_meet(result):
 
 def test_plot_and_video(result, tmp_path):
     m, env, _, res = result
-    navigate.plot(m, res["per_run"][0], tmp_path / "nav.png")
+    curves.navigation(m, res["per_run"][0], tmp_path / "nav.png")
     assert (tmp_path / "nav.png").stat().st_size > 10_000
     if os.environ.get("MUJOCO_GL") != "egl":
         pytest.skip("rendering needs MUJOCO_GL=egl")
-    navigate.video(m, env, res["per_run"][0], tmp_path / "nav.gif")
+    video.navigation(m, env, res["per_run"][0], tmp_path / "nav.gif")
     assert (tmp_path / "nav.gif").stat().st_size > 10_000
 
 
@@ -97,12 +97,12 @@ def test_a_payload_outside_the_policys_training_is_named_in_a_warning():
     from envs.omni.primitive import OmniPrimitive, PrimitiveConfig
 
     cond = OmniPrimitive(PrimitiveConfig(payload_max=5.0))
-    assert navigate.payload_warning(cond, (2.5, 0.1, 0.05)) is None
-    assert "outside the policy's trained range (0-5 kg within 0.12 m" in navigate.payload_warning(cond, (6.0, 0, 0))
-    assert navigate.payload_warning(cond, (1.0, 0.15, 0.0)) is not None  # beyond the trained reach
+    assert navigation.payload_warning(cond, (2.5, 0.1, 0.05)) is None
+    assert "outside the policy's trained range (0-5 kg within 0.12 m" in navigation.payload_warning(cond, (6.0, 0, 0))
+    assert navigation.payload_warning(cond, (1.0, 0.15, 0.0)) is not None  # beyond the trained reach
     fixed = OmniPrimitive(PrimitiveConfig(payload_mass=4.0, payload_x=0.1, payload_y=0.05))
-    assert navigate.payload_warning(fixed, (4.0, 0.1, 0.05)) is None
-    assert "trained with 4 kg at (0.1, 0.05) m" in navigate.payload_warning(fixed, (0.0, 0.0, 0.0))
+    assert navigation.payload_warning(fixed, (4.0, 0.1, 0.05)) is None
+    assert "trained with 4 kg at (0.1, 0.05) m" in navigation.payload_warning(fixed, (0.0, 0.0, 0.0))
     bare = OmniPrimitive(PrimitiveConfig())
-    assert navigate.payload_warning(bare, (0.0, 0.3, 0.0)) is None  # no mass: where is moot
-    assert "trained with no payload; the base carries 2 kg" in navigate.payload_warning(bare, (2.0, 0.0, 0.0))
+    assert navigation.payload_warning(bare, (0.0, 0.3, 0.0)) is None  # no mass: where is moot
+    assert "trained with no payload; the base carries 2 kg" in navigation.payload_warning(bare, (2.0, 0.0, 0.0))

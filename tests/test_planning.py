@@ -10,7 +10,7 @@ import pytest
 from scipy.sparse import csgraph
 
 from mjxrl import plan
-from mjxrl.plan import reach_env
+from mjxrl.planning import reach_env
 from planners.sampling import PlannerConfig, dense_path_free, env_problems, solve
 from robots import collision, panda
 

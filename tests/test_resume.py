@@ -47,7 +47,7 @@ def _launch(run_dir, *args, cache):
         "JAX_COMPILATION_CACHE_DIR": str(cache),
         "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
     }
-    cmd = [sys.executable, "-m", "mjxrl.train", *COMMON, *args, f"hydra.run.dir={run_dir}"]
+    cmd = [sys.executable, "-m", "mjxrl.train", *COMMON, *args, f"run_dir={run_dir}"]
     return subprocess.Popen(cmd, cwd=run_dir.parent, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -133,7 +133,7 @@ def test_refuses_to_mix_runs_in_one_directory(tmp_path, capsys):
     saver = Checkpointer(run_dir / "checkpoints")
     saver.save(40, {"x": jnp.zeros(2)}, {"config": {}})
     saver.close()
-    assert train.main([*COMMON, "algo.total_steps=160", "algo.num_chunks=4", f"hydra.run.dir={run_dir}"]) == 2
+    assert train.main([*COMMON, "algo.total_steps=160", "algo.num_chunks=4", f"run_dir={run_dir}"]) == 2
     assert "already holds checkpoints" in capsys.readouterr().err
 
 
@@ -194,12 +194,10 @@ def test_a_key_added_since_a_run_was_saved_reads_as_its_default(tmp_path):
     refused under another value."""
     from mjxrl import config, runs
 
-    cfg = config.load(["env=omni_primitive", "algo=ppo", f"hydra.run.dir={tmp_path}"])
+    cfg = config.load(["env=omni_primitive", "algo=ppo", f"run_dir={tmp_path}"])
     saved = cfg.to_dict()
     del saved["algo"]["state_dependent_std"]
     runs.check_resumable(saved, cfg)
-    changed = config.load(
-        ["env=omni_primitive", "algo=ppo", "algo.state_dependent_std=true", f"hydra.run.dir={tmp_path}"]
-    )
+    changed = config.load(["env=omni_primitive", "algo=ppo", "algo.state_dependent_std=true", f"run_dir={tmp_path}"])
     with pytest.raises(config.ConfigError, match="algo.state_dependent_std=False, not True"):
         runs.check_resumable(saved, changed)

@@ -136,7 +136,7 @@ def test_train_refuses_an_unsatisfiable_scene_in_one_line(tmp_path, capsys):
     g = np.asarray(panda.gripper_pose(jnp.asarray(panda.HOME, jnp.float32)).pos)
     path = tmp_path / "home_blocked.yaml"
     path.write_text(f"obstacles: [{{type: box, center: {g.round(3).tolist()}, size: [0.6, 0.6, 0.3]}}]\n")
-    assert train.main(["env=panda", f"env.scene={path}", f"hydra.run.dir={tmp_path / 'run'}"]) == 2
+    assert train.main(["env=panda", f"env.scene={path}", f"run_dir={tmp_path / 'run'}"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "env=panda: scene" in err[0] and "is unsatisfiable" in err[0], err
     assert not (tmp_path / "run").exists()

@@ -1,6 +1,6 @@
-"""Sweeps as one program (`mjxrl.sweeps`, `mjxrl.reproduce`): cells that differ in seed and traceable env
-keys share one compiled program and each ends as it ends run alone; everything else splits the groups; bad input in
-any cell fails before anything runs."""
+"""Sweeps as one program (`mjxrl.program`, `mjxrl.driver`, `mjxrl.reproduce`): cells that differ in seed and
+traceable env keys share one compiled program and each ends as it ends run alone; everything else splits the groups;
+bad input in any cell fails before anything runs."""
 
 import csv
 import json
@@ -8,7 +8,7 @@ import json
 import pytest
 import yaml
 
-from mjxrl import config, sweeps, train
+from mjxrl import config, program, train
 from tests.conftest import TINY_PANDA
 
 VOLATILE = {"wall_time", "steps_per_second"}
@@ -21,7 +21,7 @@ def _rows(run_dir):
 
 def test_plan_groups_by_everything_but_seed_and_traceable_keys(tmp_path):
     def cfg(*overrides):
-        return config.load(["env=panda", "algo=sac", *overrides, f"hydra.run.dir={tmp_path}"])
+        return config.load(["env=panda", "algo=sac", *overrides, f"run_dir={tmp_path}"])
 
     cfgs = [
         cfg("seed=0"),
@@ -34,12 +34,12 @@ def test_plan_groups_by_everything_but_seed_and_traceable_keys(tmp_path):
         cfg("seeds=2"),  # a multi-seed run trains alone
         cfg("seed=7", "env.boost=5"),
     ]
-    assert sweeps.plan(cfgs) == [[0, 1, 2, 8], [3], [4], [5], [6], [7]]
+    assert program.plan(cfgs) == [[0, 1, 2, 8], [3], [4], [5], [6], [7]]
 
 
 def test_a_bad_key_in_any_cell_fails_before_anything_runs(tmp_path, capsys):
     root = tmp_path / "sweep"
-    argv = ["-m", "env=panda,panda_nope", "algo=sac", f"hydra.sweep.dir={root}"]
+    argv = ["-m", "env=panda,panda_nope", "algo=sac", f"run_dir={root}"]
     assert train.main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "panda_nope" in err[0], err
@@ -68,6 +68,9 @@ def _same_evaluation(a: dict, b: dict) -> None:
     for side in ("policy", "random_policy"):
         assert b[side].keys() == a[side].keys()
         for k, v in a[side].items():
+            if v is None:  # a mean over successful episodes where none succeeded: none on both sides
+                assert b[side][k] is None, k
+                continue
             assert b[side][k] == (v if k in ("episodes", "success_rate") else pytest.approx(v, rel=1e-5, abs=1e-6)), k
 
 
@@ -76,7 +79,7 @@ def test_a_table_in_one_program_stops_continues_and_ends_as_its_cells_alone(tiny
     """Two cells (max_speed and reward traced) in one program, stopped by time_limit after the first
     chunk, continued by the same command: the cell with the defaults ends as tiny_panda_run (the same
     config, trained alone by `train.run`) ends."""
-    from mjxrl import reproduce
+    from mjxrl import reproduction
 
     train = ", ".join([*TINY_PANDA[2:], "checkpoint_every=1"])
     path = tmp_path / "tiny.yaml"
@@ -86,13 +89,13 @@ def test_a_table_in_one_program_stops_continues_and_ends_as_its_cells_alone(tiny
     ours, other = cells / "ours" / "seed0", cells / "other" / "seed0"
     ours.mkdir(parents=True)  # as a call killed before the cell's first checkpoint leaves it
     (ours / "metrics.csv").write_text("env_steps\n16\n")
-    first = reproduce.reproduce(reproduce.ReproduceArgs(**args, time_limit=1e-3))
+    first = reproduction.reproduce(reproduction.ReproduceArgs(**args, time_limit=1e-3))
     assert "2 cells in 1 program(s)" in capsys.readouterr().err
     assert [c["status"] for c in first["cells"]] == ["stopped", "stopped"] and first["rows"] == []
     assert sorted(p.name for p in (other / "checkpoints").iterdir()) == [
         "32"
     ]  # saved at the stop (the first chunk: the warm-up)
-    record = reproduce.reproduce(reproduce.ReproduceArgs(**args))
+    record = reproduction.reproduce(reproduction.ReproduceArgs(**args))
     assert [c["status"] for c in record["cells"]] == ["evaluated", "evaluated"]
     saved = json.loads((tmp_path / "out" / "tiny_smoke.json").read_text())
     assert saved["cells"] == record["cells"] and saved["table"] == "tiny" and saved["scale"] == "smoke"
@@ -118,7 +121,7 @@ def test_a_table_in_one_program_stops_continues_and_ends_as_its_cells_alone(tiny
     assert yaml.safe_load((other / "config.yaml").read_text())["env"]["reward"] == "cartes"
     assert "| panda | sac | ours |" in (tmp_path / "out" / "tiny_smoke.md").read_text()
     assert (tmp_path / "out" / "tiny_smoke_curves.png").stat().st_size > 10_000
-    again = reproduce.reproduce(reproduce.ReproduceArgs(**args))  # nothing left to do: read back
+    again = reproduction.reproduce(reproduction.ReproduceArgs(**args))  # nothing left to do: read back
     assert again["rows"] == record["rows"]
 
 
@@ -140,15 +143,15 @@ def test_reproduce_refuses_bad_input_in_one_line(tmp_path, capsys):
 
 
 def test_the_shipped_tables_load_and_group_as_their_comments_say(tmp_path):
-    from mjxrl import reproduce
+    from mjxrl import reproduction
 
     expected = {"safety": (72, 24), "smoothness": (144, 4), "primitives": (9, 3), "primitives_noise": (12, 4)}
     for name, (n_cells, n_programs) in expected.items():
-        table = reproduce.load_table(name)
-        cs = reproduce.cells(table, name, "gpu", tmp_path)
-        assert (len(cs), len(sweeps.plan([c.cfg for c in cs]))) == (n_cells, n_programs), name
-    prim = reproduce.cells(reproduce.load_table("primitives"), "primitives", "gpu", tmp_path)
-    one = reproduce.cells(reproduce.load_table("primitives"), "primitives", "gpu", tmp_path, ("payload",))
+        table = reproduction.load_table(name)
+        cs = reproduction.cells(table, name, "gpu", tmp_path)
+        assert (len(cs), len(program.plan([c.cfg for c in cs]))) == (n_cells, n_programs), name
+    prim = reproduction.cells(reproduction.load_table("primitives"), "primitives", "gpu", tmp_path)
+    one = reproduction.cells(reproduction.load_table("primitives"), "primitives", "gpu", tmp_path, ("payload",))
     assert [(c.row, c.seed) for c in one] == [("payload", 0), ("payload", 1), ("payload", 2)]
     assert one[0].cfg.run_dir == prim[3].cfg.run_dir  # the row's cells keep their directories
     assert {c.row: c.cfg.env.payload_max for c in prim} == {"no_payload": 0.0, "payload": 0.0, "conditioned": 5.0}

@@ -45,7 +45,7 @@ def _check(ok: bool, message: str, value: Any) -> None:
 
 @dataclasses.dataclass(frozen=True)
 class PrimitiveConfig:
-    """Defaults of the primitive task; hydra's `env.*` keys override them."""
+    """Defaults of the primitive task; the command line's `env.*` keys override them."""
 
     primitives: str = "all"  # all, or comma-separated names of PRIMITIVES
     ctrl_dt: float = 1.0  # s each action is held (paper: 1 s)

@@ -39,7 +39,7 @@ REWARDS = ("const", "joint", "cartes", "orient")
 
 @dataclasses.dataclass(frozen=True)
 class ReachConfig:
-    """Defaults of the reach task; hydra's `env.*` keys override them."""
+    """Defaults of the reach task; the command line's `env.*` keys override them."""
 
     max_speed: float = 0.2  # fraction of the velocity limits (thesis: 0.1, 0.2, 1.0)
     max_steps: int = 50  # control steps per episode (thesis: 50, and 200 in the long runs)

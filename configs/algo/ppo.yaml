@@ -1,3 +1,0 @@
-# PPO (agents/ppo.py: PPOConfig); every key can be overridden as algo.<key>=...
-defaults:
-  - _ppo_defaults

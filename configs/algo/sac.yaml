@@ -1,3 +1,0 @@
-# Soft Actor-Critic (agents/sac.py); every key of SACConfig can be overridden as algo.<key>=...
-defaults:
-  - _sac_defaults

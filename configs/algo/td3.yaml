@@ -1,3 +1,0 @@
-# TD3 (agents/td3.py: TD3Config); every key can be overridden as algo.<key>=...
-defaults:
-  - _td3_defaults

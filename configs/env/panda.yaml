@@ -1,3 +1,0 @@
-# Panda reach (envs/panda/reach.py); every key of ReachConfig can be overridden as env.<key>=...
-defaults:
-  - _panda_defaults

@@ -1,0 +1,102 @@
+"""Evaluating a trained run by its env's protocol (`EvaluateArgs` sets the sizes): the library of
+`python -m mjxrl.evaluate` and of `reproduce`.
+
+The protocol is the one registered with the run's env (`mjxrl.registry`):
+- Panda envs, the thesis' (`envs/panda/evaluation.py`): rho_find over n_configs configurations x
+  repeats runs, rho_collide over safety_configs configurations; with planners=..., the smoothness
+  rho_joint and rho_cartesian against our batched planners on the same configurations
+  (`mjxrl/smoothness.py`);
+- omni_primitive, the navigation paper's (`envs/omni/evaluation.py`): runs episodes of every
+  primitive, mean final distance (cm) and angle (deg) errors and successes / runs;
+- any other env: runs episodes, the means of their metrics.
+Configurations come from the fixed seed (default: the run's eval_seed), so every algorithm and every
+planner sees the same ones.
+"""
+
+import dataclasses
+import time
+from pathlib import Path
+
+from rich.console import Console
+
+from mjxrl import cli, runs, smoothness, video
+from mjxrl.registry import ENVS
+from planners.sampling import PLANNERS, PlannerConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class EvaluateArgs:
+    run: Path = cli.required("DIR")  # a run directory written by python -m mjxrl.train
+    seed: int | None = None  # configurations and start offsets (default: the run's eval_seed)
+    seed_index: int = 0  # which seed of a seeds=K run
+    n_configs: int = 500  # Panda: configurations of rho_find (thesis: 500)
+    repeats: int = 10  # Panda: runs of each configuration (thesis: 10)
+    safety_configs: int = 1000  # Panda: configurations of rho_collide, one run each (thesis: 1000)
+    planners: tuple[str, ...] = ("rrt", "prm")  # Panda: smoothness against these (rrt, rrtc, prm, lazyprm; none)
+    runs: int = 100  # omni_primitive: runs a primitive; other envs: episodes
+    batch: int = 5000  # episodes per compiled call
+    video: bool = False  # render video_episodes GIFs into DIR/videos/
+    video_episodes: int = 2
+    out: Path | None = None  # the evaluation's JSON (default DIR/evaluation.json; .md beside)
+    overwrite: bool = False  # replace an existing evaluation file
+
+    def __post_init__(self):
+        for name in ("n_configs", "repeats", "safety_configs", "batch", "runs", "video_episodes"):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        unknown = [p for p in self.planners if p not in PLANNERS]
+        if unknown:
+            raise ValueError(f"planners must be 'none' or some of {', '.join(PLANNERS)}, got {unknown[0]!r}")
+
+
+class Progress:
+    """One line per stage on stderr, with the rate and the time left while a stage runs."""
+
+    def __init__(self):
+        self.console, self.stage, self.tick = Console(stderr=True), None, time.perf_counter()
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if stage != self.stage:
+            self.stage, self.tick = stage, time.perf_counter()
+        elapsed = time.perf_counter() - self.tick
+        left = elapsed / max(done, 1) * (total - done)
+        self.console.print(f"  {stage}: {done:,}/{total:,} ({elapsed:.0f} s, about {left:.0f} s left)", highlight=False)
+
+
+def evaluate_run(args: EvaluateArgs, planner: PlannerConfig | None = None, progress=None) -> dict:
+    """The evaluation of the run in `args.run` by its env's protocol (and smoothness, where it applies)."""
+    tick = time.perf_counter()
+    run = runs.load(args.run, args.seed_index)
+    entry = ENVS.get(run.cfg.env_name)
+    settings = dataclasses.replace(args, seed=run.cfg.run.eval_seed if args.seed is None else args.seed)
+    act = run.act()
+    result = {
+        "protocol": entry.evaluation.name,
+        "run": str(args.run),
+        "env": run.cfg.env_name,
+        "algo": run.cfg.algo_name,
+        "env_steps": run.env_steps,
+        "seed": settings.seed,
+        **entry.evaluation.evaluate(run.env, act, settings, progress),
+    }
+    if args.planners and entry.problems is not None:
+        cfg = dataclasses.replace(planner or PlannerConfig(), distance_threshold=run.env.config.distance_threshold)
+        result["smoothness"] = smoothness.compare(
+            run.env, entry.problems, result, args.planners, cfg, settings.seed, progress
+        )
+    if args.video:
+        starts = entry.evaluation.video_starts(run.env, settings, args.video_episodes)
+        result["videos"] = _videos(run, act, starts, runs.RunDir(args.run).videos)
+    result["seconds"] = round(time.perf_counter() - tick, 2)
+    return result
+
+
+def _videos(run, act, starts, out_dir: Path) -> list[str]:
+    try:
+        return video.episodes_gifs(run.env, act, starts, out_dir)
+    except Exception as e:  # no OpenGL context: one line saying what to set (nothing is written)
+        first = str(e).splitlines()[0] if str(e) else ""
+        raise cli.UsageError(
+            f"video=true could not render ({type(e).__name__}: {first}); "
+            "set MUJOCO_GL=egl (or osmesa) with the system's OpenGL libraries"
+        ) from None

@@ -1,0 +1,236 @@
+"""Batched planning for the command line (`python -m mjxrl.plan`): Panda problems from an env or a
+file, solved by the sampling planners in one compiled call; value iteration on a grid map.
+
+Problems files: {"problems": [{"start": [7], "target": [3], "boxes": [[cx, cy, cz, hx, hy, hz], ...],
+"spheres": [[x, y, z, r], ...], "capsules": [[ax, ay, az, bx, by, bz, r], ...], "floor": z or null}, ...]}
+(`out` files hold their problems in this form, so a batch can be solved again).
+"""
+
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjxrl import cli
+from mjxrl.registry import ENVS
+from planners import grid_vi, maps
+from planners.sampling import PLANNERS, PlannerConfig, env_problems, make_problem, solve
+from robots import collision
+
+
+@dataclasses.dataclass(frozen=True)
+class PandaArgs:
+    planner: tuple[str, ...] = ("rrtc",)  # rrt, rrtc, prm, lazyprm (several: comma separated)
+    env: str = "panda"  # a Panda env (panda, panda_cuboid, ...): where random problems come from
+    n: int = 64  # random problems, drawn like the episodes of mjxrl.evaluate from seed
+    seed: int = 0
+    problems: Path | None = None  # a JSON file of problems instead (see above)
+    out: Path | None = None  # write problems, per-problem results and paths as JSON
+
+    def __post_init__(self):
+        unknown = [p for p in self.planner if p not in PLANNERS]
+        if unknown or not self.planner:
+            raise ValueError(f"planner must be one or more of {', '.join(PLANNERS)}, got {','.join(self.planner)!r}")
+        if self.n <= 0:
+            raise ValueError(f"n must be > 0, got {self.n}")
+
+
+@dataclasses.dataclass(frozen=True)
+class GridArgs:
+    map: Path = cli.required("FILE")  # an ASCII .txt map or a ROS map_server .yaml
+    start: str | None = None  # r,c (row 0 on top); default: the map's S mark
+    goal: str | None = None  # r,c; default: the map's G mark
+    cell: float = 0.25  # m per planning cell (ROS maps are resampled to it)
+
+    def __post_init__(self):
+        for key in ("start", "goal"):
+            if getattr(self, key) is not None:
+                cli.parse_cell(getattr(self, key), key)
+        if self.cell <= 0:
+            raise ValueError(f"cell must be > 0, got {self.cell}")
+
+
+def reach_env(name: str):
+    if name != "panda" and not name.startswith("panda_"):
+        raise cli.UsageError(f"env must be a Panda env ({', '.join(n for n in ENVS.names() if 'panda' in n)})")
+    try:
+        entry = ENVS.get(name)
+    except Exception as e:  # registry.UnknownName
+        raise cli.UsageError(str(e)) from None
+    return entry.factory(entry.config())
+
+
+def _rows(x, width):
+    return np.reshape(np.asarray(x if x is not None else [], np.float32), (-1, width))
+
+
+def load_problems(path: Path, cfg: PlannerConfig, seed: int):
+    """Problems of a JSON file, padded to common obstacle counts (far-away boxes) and batched."""
+    if not path.is_file():
+        raise cli.UsageError(f"problems file {path} does not exist")
+    try:
+        items = json.loads(path.read_text())["problems"]
+        starts = np.asarray([p["start"] for p in items], np.float32).reshape(-1, 7)
+        targets = np.asarray([p["target"] for p in items], np.float32).reshape(-1, 3)
+    except (KeyError, TypeError, ValueError, json.JSONDecodeError) as e:
+        raise cli.UsageError(f"{path}: expected {{'problems': [{{'start': [7], 'target': [3], ...}}]}} ({e})") from None
+    parts = {"boxes": 6, "spheres": 4, "capsules": 7}
+    arrays = {k: [_rows(p.get(k), w) for p in items] for k, w in parts.items()}
+    # pad every kind to the largest count with primitives far from the robot
+    far = {
+        "boxes": [100, 100, 100, 0.01, 0.01, 0.01],
+        "spheres": [100, 100, 100, 0.01],
+        "capsules": [100, 100, 100, 100, 100, 100.1, 0.01],
+    }
+    padded = {}
+    for kind, rows in arrays.items():
+        most = max(r.shape[0] for r in rows)
+        padded[kind] = np.stack([np.concatenate([r, np.tile(far[kind], (most - r.shape[0], 1))]) for r in rows])
+    floors = np.asarray([-np.inf if p.get("floor") is None else p["floor"] for p in items], np.float32)
+    obstacles = collision.Obstacles(
+        jnp.asarray(padded["boxes"]),
+        jnp.asarray(padded["spheres"]),
+        jnp.asarray(padded["capsules"]),
+        jnp.asarray(floors),
+    )
+    keys = jax.random.split(jax.random.PRNGKey(seed), len(items))
+    return jax.jit(jax.vmap(lambda s, t, o, k: make_problem(s, t, o, k, cfg)))(starts, targets, obstacles, keys)
+
+
+def problems_json(problems) -> list[dict]:
+    ob = jax.device_get(problems.obstacles)
+    out = []
+    for i in range(problems.start.shape[0]):
+        floor = float(ob.floor[i])
+        out.append(
+            {
+                "start": np.asarray(problems.start[i]).tolist(),
+                "target": np.asarray(problems.target[i]).tolist(),
+                "boxes": np.asarray(ob.boxes[i]).tolist(),
+                "spheres": np.asarray(ob.spheres[i]).tolist(),
+                "capsules": np.asarray(ob.capsules[i]).tolist(),
+                "floor": None if not np.isfinite(floor) else floor,
+            }
+        )
+    return out
+
+
+def summary(result, seconds: float, n: int) -> dict:
+    success = np.asarray(result.success)
+    jd = np.asarray(result.jd)
+    return {
+        "success_rate": float(success.mean()),
+        "problems": n,
+        "batch_seconds": round(seconds, 4),
+        "ms_per_problem": 1e3 * seconds / n,
+        "problems_per_second": n / seconds,
+        "median_jd": float(np.median(jd[success])) if success.any() else None,
+        "median_cd": float(np.median(np.asarray(result.cd)[success])) if success.any() else None,
+        "median_iterations": float(np.median(np.asarray(result.iterations))),
+    }
+
+
+def grid_endpoints(m, start: tuple | None, goal: tuple | None) -> tuple[tuple, tuple]:
+    """The start and goal cells (the map's S and G marks where not given), checked against the map."""
+    h, w = m.occupied.shape
+    cells = []
+    for key, cell, mark in (("start", start, "S"), ("goal", goal, "G")):
+        if cell is None:
+            if mark not in m.marks:
+                raise cli.UsageError(f"{key}=r,c is required: the map marks no {mark}")
+            cell = m.marks[mark]
+        r, c = cell
+        if not (0 <= r < h and 0 <= c < w):
+            raise cli.UsageError(f"{key} {r},{c} lies outside the {h} x {w} map (rows 0..{h - 1}, cols 0..{w - 1})")
+        if m.occupied[r, c]:
+            raise cli.UsageError(f"{key} {r},{c} is an occupied cell")
+        cells.append(tuple(cell))
+    return cells[0], cells[1]
+
+
+def grid(args: GridArgs, cfg: grid_vi.GridConfig) -> dict:
+    """Value iteration on `args.map` from its start to its goal: a line on stdout (stderr where the goal
+    cannot be reached) and the record (path, primitives, cost, iterations, solve_ms, reached, ...)."""
+    try:
+        m = maps.load(args.map, args.cell)
+    except maps.MapError as e:
+        raise cli.UsageError(str(e)) from None
+    cell = lambda text, key: None if text is None else cli.parse_cell(text, key)  # noqa: E731
+    start, goal_cell = grid_endpoints(m, cell(args.start, "start"), cell(args.goal, "goal"))
+    h, w = m.occupied.shape
+    occupied, goal = jnp.asarray(m.occupied), jnp.asarray(goal_cell, jnp.int32)
+    tick = time.perf_counter()
+    compiled = grid_vi.solve.lower(occupied, goal, cfg).compile()
+    compile_ms = (time.perf_counter() - tick) * 1e3
+    tick = time.perf_counter()
+    sol = jax.block_until_ready(compiled(occupied, goal))
+    solve_ms = (time.perf_counter() - tick) * 1e3
+    path, moves, reached = grid_vi.extract_path(np.asarray(sol.policy), start, goal_cell, cfg)
+    cost = grid_vi.path_cost(m.occupied, path, moves, cfg) if reached else None
+    timing = f"{int(sol.iterations)} iterations in {solve_ms:.2f} ms (compile {compile_ms:.0f} ms)"
+    if reached:
+        print(f"grid {h} x {w}: reached the goal in {len(moves)} primitives, cost {cost:.3f}; {timing}")
+    else:
+        print(
+            f"no path: the goal {goal_cell[0]},{goal_cell[1]} cannot be reached from {start[0]},{start[1]} on "
+            f"this {h} x {w} map (walls or occupied cells close it off); {timing}",
+            file=sys.stderr,
+        )
+    record = {
+        "path": path if reached else [list(start)],
+        "primitives": moves if reached else [],
+        "cost": cost,
+        "iterations": int(sol.iterations),
+        "solve_ms": solve_ms,
+        "compile_ms": compile_ms,
+        "reached": reached,
+        "map": {"rows": h, "cols": w, "cell": m.cell},
+        "config": dataclasses.asdict(cfg),
+    }
+    return record
+
+
+def panda(args: PandaArgs, cfg: PlannerConfig) -> dict:
+    """A batch of Panda problems (random ones of `args.env`, or `args.problems`) solved by each planner
+    of `args.planner` in one compiled call: a line per planner on stdout, the record (and with
+    `args.out` the problems, paths and per-problem figures in that file)."""
+    if args.problems:
+        problems = load_problems(args.problems, cfg, args.seed)
+    else:
+        env = reach_env(args.env)
+        key_problems, key_starts = jax.random.split(jax.random.PRNGKey(args.seed))
+        n = args.n
+        problems = env_problems(env, jax.random.split(key_problems, n), jax.random.split(key_starts, n), cfg)
+    n = problems.start.shape[0]
+    keys = jax.random.split(jax.random.PRNGKey(args.seed + 1), n)
+    report, per_problem = {}, {}
+    for name in args.planner:
+        tick = time.perf_counter()
+        compiled = solve.lower(name, problems, keys, cfg).compile()
+        compile_s = time.perf_counter() - tick
+        tick = time.perf_counter()
+        result = jax.block_until_ready(compiled(problems, keys))
+        seconds = time.perf_counter() - tick
+        report[name] = dict(summary(result, seconds, n), compile_seconds=round(compile_s, 2))
+        r = report[name]
+        jd = f"{r['median_jd']:.3f}" if r["median_jd"] is not None else "-"
+        print(
+            f"{name:>8}: success {r['success_rate']:.3f}  {r['ms_per_problem']:.2f} ms/problem  "
+            f"{r['problems_per_second']:.0f} problems/s  median JD {jd} rad  (compile {compile_s:.1f} s)"
+        )
+        per_problem[name] = {
+            "success": np.asarray(result.success).tolist(),
+            "jd": [None if not np.isfinite(x) else float(x) for x in np.asarray(result.jd)],
+            "cd": [None if not np.isfinite(x) else float(x) for x in np.asarray(result.cd)],
+            "paths": [np.asarray(result.path[i, : int(result.length[i])]).tolist() for i in range(n)],
+        }
+    record = {"planners": report, "problems": n, "config": dataclasses.asdict(cfg)}
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps({**record, "problems": problems_json(problems), "results": per_problem}) + "\n")
+    return record

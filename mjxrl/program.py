@@ -1,0 +1,255 @@
+"""Compiled programs of cells: one class for a run alone, a run of several seeds, a sweep's group and a
+table's program.
+
+A cell is one run configuration with its run directory. `plan` groups the cells whose configurations
+differ only in their `seed` and in the env's traceable fields (`envs.base.Task.traceable`: for the
+Panda reach task max_speed, reward, boost, step_penalty, collision_reward, collision_ends,
+distance_threshold, target_range); every other difference (another env or scene, algorithm, network,
+budget, number of envs, seeds, devices) starts another program.
+
+A `Program` lays its cells' seeds side by side as lanes: a cell of `seeds=K` holds K lanes (its seeds
+seed, ..., seed + K - 1), any other cell one. With several lanes, the reset, the training chunk and the
+final evaluation are one `jax.vmap` over (PRNG key, the values of the traceable fields in which the
+cells differ), so a program compiles once however many cells it holds; with one lane nothing is
+mapped. `devices=N` lays the state on a mesh of N devices: whole lanes on each device where N divides
+their count, else each lane's batch axes (its envs, its replay buffer) split over them.
+"""
+
+import json
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from envs import episodes
+from mjxrl import config, distributed, runs
+from mjxrl.cli import UsageError
+from mjxrl.registry import ALGOS, ENVS
+
+# Top-level keys that never split a program (the seed is a mapped input; the others name the run).
+_PER_CELL = ("seed", "resume", "run_dir")
+
+
+def traceable(cfg: config.Config) -> tuple[str, ...]:
+    return tuple(getattr(ENVS.get(cfg.env_name).factory, "traceable", ()))
+
+
+def signature(cfg: config.Config) -> str:
+    """What the cells of one program share: the configuration less the seed, the run's name and the
+    env's traceable fields."""
+    d = cfg.to_dict()
+    for k in _PER_CELL:
+        d.pop(k, None)
+    for f in traceable(cfg):
+        d["env"].pop(f, None)
+    return json.dumps(d, sort_keys=True, default=str)
+
+
+def plan(cfgs: list[config.Config]) -> list[list[int]]:
+    """The programs of `cfgs`: lists of indices, in the order of their first cell."""
+    groups: dict[str, list[int]] = {}
+    for i, cfg in enumerate(cfgs):
+        groups.setdefault(signature(cfg), []).append(i)
+    return list(groups.values())
+
+
+def _hashable(v):
+    return json.dumps(v, sort_keys=True, default=str)
+
+
+def _mesh(cfg: config.Config, learner, lanes: int):
+    try:
+        n = distributed.device_count(cfg.run.devices)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    if n == 1:
+        return None
+    if lanes % n and learner.num_envs % n:
+        raise UsageError(
+            f"devices={n} splits the lanes (seeds x cells: {lanes}) or each lane's algo.num_envs "
+            f"({learner.num_envs}); neither is a multiple of {n}"
+        )
+    return distributed.make_mesh(n)
+
+
+class Program:
+    """The compiled pieces of cells that train together (see the module's docstring).
+
+    Cell i reads `values[f]` at its lanes for every traceable field f in which the cells differ (the
+    fields they share stay constants of the program)."""
+
+    def __init__(self, cfgs: list[config.Config], env=None, learner=None):
+        self.cfgs = list(cfgs)
+        first = self.cfgs[0]
+        if env is None:
+            env, learner = runs.build(first, check=False)
+        self.env, self.learner = env, learner
+        self._algo = ALGOS.get(first.algo_name)
+        self.seeds = first.run.seeds
+        self.lanes = len(self.cfgs) * self.seeds
+        self.batched = self.lanes > 1
+        self.varying = [f for f in env.traceable if len({_hashable(getattr(c.env, f)) for c in self.cfgs}) > 1]
+        per_cell = {f: np.asarray([env.encode(f, getattr(c.env, f)) for c in self.cfgs]) for f in self.varying}
+        self.mesh = _mesh(first, learner, self.lanes)
+        self.values = self.place({f: jnp.asarray(np.repeat(v, self.seeds, axis=0)) for f, v in per_cell.items()})
+        self._train: dict[int, object] = {}
+
+    def __len__(self) -> int:
+        return len(self.cfgs)
+
+    def check(self) -> None:
+        """Refuse (one line) a cell whose problems cannot be drawn (`Task.check_satisfiable`)."""
+        cells = self.cfgs if self.varying else self.cfgs[:1]
+        for c in cells:
+            try:
+                (ENVS.get(c.env_name).factory(c.env) if self.varying else self.env).check_satisfiable()
+            except ValueError as e:
+                where = f"{c.run_dir}: " if len(self.cfgs) > 1 else ""
+                raise UsageError(f"{where}env={c.env_name}: {e}") from None
+
+    def learner_of(self, values: dict):
+        """The learner of a lane whose env reads `values` (the program's learner when none vary)."""
+        if not values:
+            return self.learner
+        cfg = self.cfgs[0]
+        return self._algo.factory(cfg.algo, self.env.with_values(values), network=cfg.run.network)
+
+    def env_of(self, values: dict):
+        return self.env.with_values(values) if values else self.env
+
+    # the lanes of cells
+
+    def keys(self) -> jax.Array:
+        """Seed j of a cell of `seeds=K` draws what a run alone with `seed + j` draws."""
+        keys = [jax.random.PRNGKey(c.run.seed + j) for c in self.cfgs for j in range(self.seeds)]
+        return jnp.stack(keys) if self.batched else keys[0]
+
+    def cell(self, tree, i: int):
+        """Cell i's part of a tree of lanes (its state, its metrics): what a run of that cell alone holds."""
+        if not self.batched:
+            return tree
+        if self.seeds == 1:
+            return jax.tree.map(lambda x: x[i], tree)
+        return jax.tree.map(lambda x: x[i * self.seeds : (i + 1) * self.seeds], tree)
+
+    def join(self, parts: list):
+        """The inverse of `cell`: the program's tree of its cells' trees."""
+        if not self.batched:
+            return parts[0]
+        if self.seeds == 1:
+            return jax.tree.map(lambda *xs: jnp.stack(xs), *parts)
+        return jax.tree.map(lambda *xs: jnp.concatenate(xs), *parts)
+
+    def template(self):
+        """The shapes of one cell's state (what each cell's checkpoints hold); nothing is computed."""
+        if self.seeds == 1:
+            return jax.eval_shape(self.learner.init, jax.random.PRNGKey(0))
+        keys = jnp.stack([jax.random.PRNGKey(j) for j in range(self.seeds)])
+        return jax.eval_shape(jax.vmap(self.learner.init), keys)
+
+    # compiled pieces
+
+    def layout(self, tree):
+        """Each leaf's sharding on the mesh (whole lanes, or the batch axes of each lane)."""
+        lanes = self.lanes if self.batched else None
+        return distributed.shardings(tree, self.mesh, set(self.learner.batch_sizes), lanes)
+
+    def place(self, tree):
+        """`tree` on the mesh, or committed to this process' device."""
+        if self.mesh is None:
+            return runs.commit(tree)
+        return jax.device_put(tree, self.layout(tree))
+
+    def init(self):
+        if not self.batched:
+            return jax.jit(self.learner.init)(self.keys())
+        return jax.jit(jax.vmap(lambda k, v: self.learner_of(v).init(k)))(self.keys(), self.values)
+
+    def compiled(self, iterations: int) -> bool:
+        return iterations in self._train
+
+    def compile(self, state, iterations: int) -> float:
+        """Compile the chunk of `iterations` iterations (once); the seconds it took."""
+        if self.compiled(iterations):
+            return 0.0
+        tick = time.perf_counter()
+        if self.batched:
+            fn = jax.vmap(lambda s, v: self.learner_of(v).train(s, iterations))
+        else:
+            fn = lambda s, v: self.learner.train(s, iterations)  # noqa: E731
+        if self.mesh is None:
+            jitted = jax.jit(fn)
+        else:  # one SPMD program; the state keeps its layout from chunk to chunk
+            layout = self.layout(state)
+            jitted = jax.jit(fn, in_shardings=(layout, self.layout(self.values)), out_shardings=(layout, None))
+        self._train[iterations] = jitted.lower(state, self.values).compile()
+        return time.perf_counter() - tick
+
+    def train(self, state, iterations: int):
+        return self._train[iterations](state, self.values)
+
+    def final_evaluation(self, state) -> list[dict]:
+        """Each cell's `train_eval.json` content: its deterministic policy and a uniform random one on
+        the same `eval_episodes` episodes of the fixed `eval_seed`. One runner: the random policy is
+        one more lane of it (one per cell where values vary), so a run compiles one evaluation.
+
+        A cell of several seeds holds the means over its seeds in `policy`, their standard
+        deviations in `policy_std` and each seed's own figures in `per_seed`."""
+        cfg = self.cfgs[0]
+        key, n = jax.random.PRNGKey(cfg.run.eval_seed), cfg.run.eval_episodes
+        lanes = state if self.batched else jax.tree.map(lambda x: x[None], state)
+        values = self.values if self.batched else {}
+        randoms = [i * self.seeds for i in range(len(self))] if self.varying else [0]
+        source = np.concatenate([np.arange(self.lanes), randoms])
+        is_random = jnp.asarray(np.arange(len(source)) >= self.lanes)
+
+        def lane(s, v, random):
+            env, learner = self.env_of(v), self.learner_of(v)
+
+            def policy(obs, k):
+                uniform = jax.random.uniform(k, (obs.shape[0], env.action_size), minval=-1.0, maxval=1.0)
+                return jnp.where(random, uniform, learner.policy(s, obs))
+
+            return episodes.evaluate(env, policy, key, n)
+
+        def runner(lanes, values):
+            pick = lambda x: x[source]  # noqa: E731
+            return jax.vmap(lane)(jax.tree.map(pick, lanes), jax.tree.map(pick, values), is_random)
+
+        final = jax.device_get(jax.jit(runner)(lanes, values))
+        summaries = [summary(jax.tree.map(lambda x, i=i: x[i], final)) for i in range(len(source))]
+        trained, random = summaries[: self.lanes], summaries[self.lanes :]
+        out = []
+        for i in range(len(self)):
+            result = {"eval_seed": cfg.run.eval_seed, "random_policy": random[i if self.varying else 0]}
+            mine = trained[i * self.seeds : (i + 1) * self.seeds]
+            if self.seeds == 1:
+                result["policy"] = mine[0]
+            else:
+                numeric = [k for k, v in mine[0].items() if isinstance(v, float)]
+                nan = lambda xs: [np.nan if x is None else x for x in xs]  # noqa: E731
+                result["policy"] = {
+                    "seeds": self.seeds,
+                    **{k: float(np.nanmean(nan([p[k] for p in mine]))) for k in numeric},
+                }
+                result["policy_std"] = {k: float(np.nanstd(nan([p[k] for p in mine]))) for k in numeric}
+                result["per_seed"] = mine
+            out.append(result)
+        return out
+
+
+def summary(final: dict) -> dict:
+    """Means of an evaluation's per-episode metrics (`success_rate` for success)."""
+    final = jax.device_get(final)
+    out = {"episodes": int(final["return"].shape[0]), "mean_return": float(np.mean(final["return"]))}
+    success = final["success"] > 0 if "success" in final else None
+    if success is not None:
+        out["success_rate"] = float(np.mean(success))
+    for k, v in final.items():
+        if k in ("return", "success"):
+            continue
+        out[f"mean_{k}"] = float(np.mean(v))
+        if success is not None:
+            out[f"mean_{k}_success"] = float(np.mean(v[success])) if success.any() else None
+    return out

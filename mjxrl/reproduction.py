@@ -1,0 +1,314 @@
+"""A paper's table reproduced: the library of `python -m mjxrl.reproduce table=NAME [scale=...] [time_limit=S]`.
+
+A table is declared in `configs/table/<name>.yaml`: its envs, algorithms, seeds, rows (named sets of
+overrides, e.g. the paper's settings and ours), the training budgets and evaluation sizes per scale
+(a scale may narrow the envs, algorithms and seeds) and the paper whose figures stand beside ours.
+Every env x algo x row x seed is a cell with its own run directory,
+`runs/<table>/<scale>/<env>/<algo>/<row>/seed<k>`; cells that share array shapes train as one
+compiled program (`mjxrl.program`, trained by `mjxrl.driver`). A trained cell is evaluated by its env's protocol
+(`mjxrl.evaluation`, its `evaluation.json` in the cell's directory), and after every
+evaluated cell `<out>/<table>[_<scale>].json` and `.md` are rewritten (the gpu scale's files carry no
+suffix), with a learning-curve figure `<table>[_<scale>]_curves.png` (mean and band over seeds).
+
+`rows=A,B` trains and reports only those rows (their cells keep their run directories, so a table
+can be run a row at a time). `time_limit=S` stops at the first chunk boundary after S seconds, every
+running cell saved; the same command again continues every cell from its checkpoints and skips the
+cells already evaluated.
+"""
+
+import dataclasses
+import json
+import shutil
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+import yaml
+from rich.console import Console
+
+from mjxrl import cli, config, curves, driver, evaluation, papers, program, report, runs, runtime
+from mjxrl.cli import UsageError
+
+TABLES = config.CONFIG_DIR / "table"
+SCALES = ("gpu", "cpu", "smoke")
+
+
+def _paper(paper: str | None, cell: "Cell") -> dict:
+    """The paper's figures of a cell's (env, algo, row), by the table's `paper`."""
+    if paper == "safety":  # thesis Tables 5.4 / 5.5, by scene and algorithm
+        figures = papers.THESIS_SAFETY.get(cell.env, {}).get(cell.algo)
+        return dict(zip(("rho_find", "rho_collide"), figures, strict=True)) if figures else {}
+    if paper == "smoothness":  # thesis Tables 5.1-5.3, by max_speed, algorithm and reward
+        env = cell.cfg.env
+        figures = papers.THESIS_SMOOTHNESS.get(env.max_speed, {}).get((cell.algo, env.reward))
+        return dict(zip(("rho_joint", "rho_cartesian", "rho_find"), figures, strict=True)) if figures else {}
+    if paper == "primitives":  # the navigation paper's Table 1: means over its eight primitives
+        rows = papers.NAVIGATION_TABLE1.values()
+        return {
+            "dist_err_cm": float(np.mean([r[0] for r in rows])),
+            "angle_err_deg": float(np.mean([r[1] for r in rows])),
+            "worst_dist_err_cm": max(r[0] for r in rows),
+            "success_rate": sum(r[2] for r in rows) / sum(r[3] for r in rows),
+        }
+    return {}
+
+
+SUMMARY = (
+    "rho_find",
+    "rho_collide",
+    "rho_joint",
+    "rho_cartesian",
+    "collide_episodes",
+    "configs_found",
+    "mean_jd_success",
+    "mean_cd_success",
+    "success_rate",  # the primitives' protocol: means over the primitives, and the worst of them
+    "dist_err_cm",
+    "angle_err_deg",
+    "worst_dist_err_cm",
+    "worst_angle_err_deg",
+    "worst_success_rate",
+    "payload_grid_worst_success_rate",  # a payload-conditioned policy's worst primitive over the payload grid
+)
+# the markdown's columns, where measured
+SHOWN = ("rho_find", "rho_collide", "rho_joint", "rho_cartesian", "success_rate", "dist_err_cm", "angle_err_deg")
+
+
+@dataclasses.dataclass(frozen=True)
+class ReproduceArgs:
+    table: str = cli.required("NAME")  # a table of configs/table/ (safety, smoothness, primitives) or a .yaml file
+    scale: str = "gpu"  # gpu | cpu | smoke: the budgets and sizes of the table's scale
+    time_limit: float | None = None  # seconds; stop after saving at a chunk boundary (run again to go on)
+    rows: tuple[str, ...] = ()  # only these rows of the table (comma-separated; none: every row)
+    runs: Path = Path("runs")  # root of the cells' run directories
+    out: Path = Path("benchmarks/results")  # where the table's JSON, markdown and figure go
+
+    def __post_init__(self):
+        if self.scale not in SCALES:
+            raise ValueError(f"scale must be one of {', '.join(SCALES)}, got {self.scale!r}")
+        if self.time_limit is not None and self.time_limit <= 0:
+            raise ValueError(f"time_limit must be > 0 seconds, got {self.time_limit}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Cell:
+    env: str
+    algo: str
+    row: str
+    seed: int
+    cfg: config.Config
+
+
+def load_table(name: str) -> dict:
+    """The table `configs/table/<name>.yaml`, or the table file `name` (a path ending in .yaml)."""
+    path = Path(name) if name.endswith((".yaml", ".yml")) else TABLES / f"{name}.yaml"
+    if not path.is_file():
+        known = ", ".join(sorted(p.stem for p in TABLES.glob("*.yaml")))
+        raise UsageError(f"unknown table {name!r}; tables: {known}")
+    table = yaml.safe_load(path.read_text())
+    for key in ("envs", "algos", "seeds", "rows", "scales"):
+        if key not in table:
+            raise UsageError(f"{path}: the table needs a '{key}' entry")
+    return table
+
+
+def cells(table: dict, name: str, scale: str, root: Path, only: tuple[str, ...] = ()) -> list[Cell]:
+    """Every cell of the table at `scale` (of the rows `only`, when given), each config loaded and
+    checked (nothing runs before all are)."""
+    if scale not in table["scales"]:
+        raise UsageError(f"table {name} has no scale {scale!r}; it has: {', '.join(table['scales'])}")
+    s = table["scales"][scale]
+    envs, algos, seeds = s.get("envs", table["envs"]), s.get("algos", table["algos"]), s.get("seeds", table["seeds"])
+    rows = s.get("rows", table["rows"])
+    unknown = [r for r in only if r not in rows]
+    if unknown:
+        raise UsageError(f"table {name} ({scale}) has no row {unknown[0]!r}; its rows: {', '.join(rows)}")
+    rows = {r: v for r, v in rows.items() if not only or r in only}
+    out = []
+    for env in envs:
+        for algo in algos:
+            for row in rows:
+                for seed in seeds:
+                    run_dir = Path(root) / name / scale / env / algo / row / f"seed{seed}"
+                    per_algo = s.get("algo_train", {}).get(algo, [])
+                    overrides = [f"env={env}", f"algo={algo}", *s.get("train", []), *per_algo, *(rows[row] or [])]
+                    overrides += [f"seed={seed}", "resume=true", f"run_dir={run_dir}"]
+                    try:
+                        cfg = config.load(overrides)
+                    except UsageError as e:
+                        raise UsageError(f"table {name}, cell {env}/{algo}/{row}/seed{seed}: {e}") from None
+                    out.append(Cell(env, algo, row, seed, cfg))
+    return out
+
+
+def _peak_memory() -> int | None:
+    stats = jax.devices()[0].memory_stats() or {}
+    return stats.get("peak_bytes_in_use")
+
+
+def _finished(cell: Cell) -> bool:
+    path = runs.RunDir(cell.cfg.run_dir).train_eval
+    if not path.is_file():
+        return False
+    _, learner = runs.build(cell.cfg, check=False)
+    return json.loads(path.read_text()).get("env_steps") == learner.total_steps
+
+
+def _aggregate(rows: list[dict], paper: str | None, todo: list[Cell]) -> list[dict]:
+    """Mean and standard deviation over seeds of each (env, algo, row), with the paper's figures."""
+    out: dict[tuple, list] = {}
+    for r, cell in zip(rows, todo, strict=True):
+        if r.get("evaluation") is not None:
+            out.setdefault((r["env"], r["algo"], r["row"]), []).append((r, cell))
+    table = []
+    for (env, algo, row), group in out.items():
+        entry = {"env": env, "algo": algo, "row": row, "seeds": len(group)}
+        for k in SUMMARY:
+            values = [v for g, _ in group if (v := g["evaluation"].get(k)) is not None]
+            if values:
+                entry[k], entry[f"{k}_std"] = float(np.mean(values)), float(np.std(values))
+        entry["diverged"] = sum(g["status"] == "diverged" for g, _ in group)
+        entry.update({f"paper_{k}": v for k, v in _paper(paper, group[0][1]).items()})
+        table.append(entry)
+    return table
+
+
+def _markdown(record: dict) -> str:
+    rows = record["rows"]
+    shown = [k for k in SHOWN if any(k in r or f"paper_{k}" in r for r in rows)] or ["rho_find"]
+    lines = [
+        f"# {record['table']} ({record['scale']} scale, {record['device']['device_kind']}, {record['date'][:10]})",
+        "",
+        "Ours: mean ± standard deviation over seeds; paper: its figure for the same cell.",
+        "",
+        "| env | algo | row | seeds | " + " | ".join(f"{k} | paper" for k in shown) + " |",
+        "| --- | --- | --- | --- | " + " | ".join("--- | ---" for _ in shown) + " |",
+    ]
+    for r in rows:
+        mark = f" ({r['diverged']} diverged)" if r["diverged"] else ""
+        cells = []
+        for k in shown:
+            cells.append(f"{r[k]:.3f} ± {r[k + '_std']:.3f}" if k in r else "-")
+            cells.append(f"{r['paper_' + k]:.3f}" if f"paper_{k}" in r else "-")
+        lines.append(f"| {r['env']} | {r['algo']} | {r['row']} | {r['seeds']}{mark} | " + " | ".join(cells) + " |")
+    pending = [c for c in record["cells"] if c.get("evaluation") is None]
+    if pending:
+        lines += ["", f"{len(pending)} of {len(record['cells'])} cells not yet evaluated (run the command again)."]
+    return "\n".join(lines) + "\n"
+
+
+def _curves(record: dict, path: Path) -> None:
+    """Success against env steps per env, a line per (algo, row): mean and band over seeds."""
+    groups: dict[str, dict[str, list[Path]]] = {}
+    for c in record["cells"]:
+        if runs.RunDir(c["run_dir"]).metrics.is_file():
+            groups.setdefault(c["env"], {}).setdefault(f"{c['algo']} {c['row']}", []).append(Path(c["run_dir"]))
+    if groups:
+        curves.seed_bands(groups, path, "success_rate")
+
+
+def _evaluate(cell: Cell, row: dict, planners: tuple, settings: dict) -> None:
+    e_args = evaluation.EvaluateArgs(run=cell.cfg.run_dir, planners=planners, **settings)
+    result = evaluation.evaluate_run(e_args)
+    report.write_evaluation(cell.cfg.run_dir, result)
+    row["evaluation"] = _brief(result)
+    if row["status"] != "diverged":
+        row["status"] = "evaluated"
+
+
+def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
+    """Train, evaluate and tabulate every cell of the table `args.table` at `args.scale` (see the
+    module's docstring); the table's record, also written to `<out>/<name>.json` and `.md`."""
+    console = console or Console(stderr=True)
+    table = load_table(args.table)
+    table_name = table.get("name", Path(args.table).stem)
+    todo = cells(table, table_name, args.scale, args.runs, args.rows)
+    scale = table["scales"][args.scale]
+    settings = scale.get("evaluate", {})
+    try:
+        evaluation.EvaluateArgs(run=Path("."), planners=(), **settings)
+    except (TypeError, ValueError) as e:
+        raise UsageError(f"table {table_name}, scale {args.scale}: evaluate: {e}") from None
+    planners = tuple(table.get("planners", ()))
+    name = table_name if args.scale == "gpu" else f"{table_name}_{args.scale}"
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    record = {
+        "table": table_name,
+        "scale": args.scale,
+        **runtime.provenance(),
+        "evaluate": settings,
+        "groups": [],
+        "cells": [],
+        "rows": [],
+    }
+    paper = table.get("paper")
+    rows = [
+        {"env": c.env, "algo": c.algo, "row": c.row, "seed": c.seed, "run_dir": str(c.cfg.run_dir), "status": "pending"}
+        for c in todo
+    ]
+    finished = [_finished(c) for c in todo]
+    for r, c, done in zip(rows, todo, finished, strict=True):
+        if done and runs.RunDir(c.cfg.run_dir).evaluation.is_file():
+            r["status"], r["evaluation"] = (
+                "evaluated",
+                _brief(json.loads(runs.RunDir(c.cfg.run_dir).evaluation.read_text())),
+            )
+
+    def write():
+        record["cells"], record["rows"] = rows, _aggregate(rows, paper, todo)
+        record["peak_gpu_memory_bytes"] = _peak_memory()
+        (out / f"{name}.json").write_text(json.dumps(record, indent=2) + "\n")
+        (out / f"{name}.md").write_text(_markdown(record))
+
+    write()
+    console.print(
+        f"table {table_name} ({args.scale}): {len(todo)} cells in {len(program.plan([c.cfg for c in todo]))} program(s)"
+    )
+    for i, c in enumerate(todo):  # trained by an earlier call that stopped before evaluating them
+        if finished[i] and rows[i].get("evaluation") is None:
+            rows[i]["status"] = "finished"
+            _evaluate(c, rows[i], planners, settings)
+            write()
+    train = [i for i in range(len(todo)) if not finished[i]]
+    for i in train:  # a cell stopped before its first checkpoint has nothing to continue from
+        where = runs.RunDir(todo[i].cfg.run_dir)
+        if where.path.is_dir() and not runs.checkpoint_steps(where.checkpoints):
+            shutil.rmtree(where.path)
+    tick = [time.perf_counter()]
+
+    def after(index: list[int], outcomes: list[dict]) -> None:
+        cells_of = [train[i] for i in index]
+        record["groups"].append(
+            {
+                "cells": [rows[i]["run_dir"] for i in cells_of],
+                **{k: outcomes[0].get(k) for k in ("setup_seconds", "compile_seconds", "train_seconds")},
+                "seconds": round(time.perf_counter() - tick[0], 2),
+            }
+        )
+        for i, o in zip(cells_of, outcomes, strict=True):
+            rows[i]["status"] = o["status"]
+        write()
+        if all(o["status"] != "stopped" for o in outcomes):
+            for i in cells_of:
+                _evaluate(todo[i], rows[i], planners, settings)
+                write()
+        tick[0] = time.perf_counter()
+
+    if train:
+        deadline = time.time() + args.time_limit if args.time_limit else float("inf")
+        driver.train([todo[i].cfg for i in train], deadline, console, after)
+    _curves(record, out / f"{name}_curves.png")
+    write()
+    done = sum(r.get("evaluation") is not None for r in rows)
+    console.print(f"{done}/{len(rows)} cells evaluated -> {out / (name + '.json')}", highlight=False)
+    return record
+
+
+def _brief(result: dict) -> dict:
+    keep = {k: result[k] for k in (*SUMMARY, "env_steps", "seconds") if k in result}
+    for k in ("rho_joint", "rho_cartesian", "configs_compared"):
+        if k in result.get("smoothness", {}):
+            keep[k] = result["smoothness"][k]
+    return keep
