@@ -50,6 +50,12 @@ def check_config(cfg: Any) -> None:
         raise ValueError(f"algo.buffer_size must be >= algo.num_envs ({cfg.num_envs}), got {cfg.buffer_size}")
 
 
+def critic_loss(q_t: jax.Array, y_t: jax.Array) -> jax.Array:
+    """sum_j mean_b (Q_j(s_t, a_t) - y_t)^2 for `q_t: [B, critics]`, `y_t: [B]`: the regression of every
+    critic of an ensemble on one target (SAC halves it, as its paper writes the loss; TD3 does not)."""
+    return jnp.sum(jnp.mean((q_t - y_t[:, None]) ** 2, axis=0))
+
+
 class TrainState(NamedTuple):
     learning: Any
     obs_stats: normalizer.RunningStats

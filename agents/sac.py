@@ -62,11 +62,6 @@ def soft_q_target(
     return r_t + discount * (1.0 - terminal_t) * (q_tp1_min - alpha * log_pi_tp1)
 
 
-def critic_loss_value(q_t: jax.Array, y_t: jax.Array) -> jax.Array:
-    """0.5 sum_j mean_b (Q_j(s_t, a_t) - y_t)^2 for `q_t: [B, num_q]`, `y_t: [B]`."""
-    return 0.5 * jnp.sum(jnp.mean((q_t - y_t[:, None]) ** 2, axis=0))
-
-
 def actor_loss_value(q_t: jax.Array, log_pi_t: jax.Array, alpha: jax.Array) -> jax.Array:
     """mean_b (alpha log pi(a_t | s_t) - min_j Q_j(s_t, a_t)), a_t drawn from the current policy."""
     return jnp.mean(alpha * log_pi_t - jnp.min(q_t, axis=-1))
@@ -117,7 +112,7 @@ def _critic_loss(critic_params, setup: _Setup, learning: Learning, batch: rollou
     q_tp1 = setup.critic.apply(learning.target_critic, batch.next_obs, a_tp1)
     y_t = soft_q_target(cfg.reward_scale * batch.reward, batch.terminal, cfg.discount, q_tp1.min(-1), log_pi_tp1, alpha)
     q_t = setup.critic.apply(critic_params, batch.obs, batch.action)
-    return critic_loss_value(q_t, jax.lax.stop_gradient(y_t)), q_t.mean()
+    return 0.5 * off_policy.critic_loss(q_t, jax.lax.stop_gradient(y_t)), q_t.mean()
 
 
 def _actor_loss(actor_params, setup: _Setup, learning: Learning, obs, key):

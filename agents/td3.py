@@ -76,11 +76,6 @@ def td3_target(r_t: jax.Array, terminal_t: jax.Array, discount: float, q_tp1: ja
     return r_t + discount * (1.0 - terminal_t) * jnp.min(q_tp1, axis=-1)
 
 
-def critic_loss_value(q_t: jax.Array, y_t: jax.Array) -> jax.Array:
-    """sum_j mean_b (Q_j(s_t, a_t) - y_t)^2 for `q_t: [B, num_critics]`, `y_t: [B]`."""
-    return jnp.sum(jnp.mean((q_t - y_t[:, None]) ** 2, axis=0))
-
-
 def actor_loss_value(q1_t: jax.Array) -> jax.Array:
     """-mean_b Q_1(s_t, mu(s_t)): the deterministic policy gradient through the first critic."""
     return -jnp.mean(q1_t)
@@ -120,7 +115,7 @@ def _critic_loss(critic_params, setup: _Setup, learning: Learning, batch: rollou
     q_tp1 = setup.critic.apply(learning.target_critic, batch.next_obs, a_tp1)
     y_t = td3_target(cfg.reward_scale * batch.reward, batch.terminal, cfg.discount, q_tp1)
     q_t = setup.critic.apply(critic_params, batch.obs, batch.action)
-    return critic_loss_value(q_t, jax.lax.stop_gradient(y_t)), q_t.mean()
+    return off_policy.critic_loss(q_t, jax.lax.stop_gradient(y_t)), q_t.mean()
 
 
 def _actor_loss(actor_params, setup: _Setup, learning: Learning, obs):

@@ -29,10 +29,6 @@ def arguments(doc: str, name: str | None = None) -> argparse.ArgumentParser:
     return p
 
 
-def device_info() -> dict:
-    return runtime.provenance()["device"]
-
-
 def header(name: str) -> dict:
     """A results file's header: the benchmark, the command, the date, the device and the versions."""
     return {"benchmark": name, **runtime.provenance()}

@@ -32,10 +32,15 @@ import numpy as np  # noqa: E402
 import numpy_grid_vi as ref  # noqa: E402
 from common import arguments, header, time_compiled, write  # noqa: E402
 
+from mjxrl import papers  # noqa: E402
 from planners import grid_vi, maps  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-PAPER = {"solve_1000_cells_ms": 2500.0, "replan_ms": 150.0}
+# the navigation paper's figures (mjxrl.papers), in ms
+PAPER = {
+    "solve_1000_cells_ms": 1e3 * papers.NAVIGATION_VI["solve_1000_cells_s"],
+    "replan_ms": 1e3 * papers.NAVIGATION_VI["update_s"],
+}
 WINDOW = 8
 
 

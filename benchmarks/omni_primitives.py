@@ -8,7 +8,7 @@ primitives (one goal-conditioned policy; the payload variant adds `PAYLOAD`), ru
 (the variants train at once on one GPU; `--time-limit` stops them, checkpoints are written every
 chunk), then the evaluation of `python -m mjxrl.evaluate` with 100 runs a primitive (the gpu scale)
 on the newest checkpoint, and the policy saved as a bundle (`mjxrl.policies`) under `--library/<variant>`
-(default `envs/omni/policies/`, where `mjxrl.primitives.load(variant)` finds it).
+(default `mjxrl/bundles/`, where `mjxrl.primitives.load(variant)` finds it).
 
 Writes `omni_primitives.json`: `"device"`, `"primitives"` ({name: {"dist_err_cm", "angle_err_deg",
 "success_rate", ...}} of the no-payload variant), `"variants"` (every variant's table, its training
@@ -99,7 +99,7 @@ def main() -> None:
     parser.add_argument("--scale", choices=sorted(SCALES), default="gpu")
     parser.add_argument("--variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE")
-    parser.add_argument("--library", type=Path, default=ROOT / "envs" / "omni" / "policies")
+    parser.add_argument("--library", type=Path, default=ROOT / "mjxrl" / "bundles")
     parser.add_argument(
         "--time-limit",
         type=float,

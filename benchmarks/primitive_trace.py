@@ -1,7 +1,7 @@
 """A primitive policy's rollout step by step: the pose after each 1 s action and the policy's mean
 before the env's clip to [-1, 1] (where a mean far past the bound leaves the surrogate no gradient).
 
-    python benchmarks/primitive_trace.py [--policy envs/omni/policies/no_payload] [--primitives a,b]
+    python benchmarks/primitive_trace.py [--policy mjxrl/bundles/no_payload] [--primitives a,b]
         [--out DIR] [--name primitive_trace]
 
 Each primitive from its nominal start (no start offset), the deterministic policy. Writes
@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def main() -> None:
     p = arguments(__doc__, "primitive_trace")
-    p.add_argument("--policy", type=Path, default=ROOT / "envs" / "omni" / "policies" / "no_payload")
+    p.add_argument("--policy", type=Path, default=ROOT / "mjxrl" / "bundles" / "no_payload")
     p.add_argument("--primitives", default=",".join(PRIMITIVES))
     args = p.parse_args()
     names = [n for n in args.primitives.split(",") if n]

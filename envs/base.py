@@ -32,6 +32,7 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 from brax.envs.base import Env, State
+from mujoco import mjx
 
 
 class Marker(NamedTuple):
@@ -87,6 +88,20 @@ class Task(Env):
         return env
 
     horizon_terminal = False  # the time limit is part of the task (see the module's docstring)
+
+    def setup_mjx(self, mj_model, sim_dt: float, ctrl_dt: float, physics) -> None:
+        """The MJX plumbing every MJX task shares, made in its `__init__`: `mj_model` on this process'
+        first local device (`self.sys`), the empty data (`self._data0`), the physics substeps of a
+        control period (`self._substeps`), and `physics` (a method stepping one control period, reading
+        the model and its arguments alone) jitted once as `self._physics`. Every program of a process
+        that steps the env (a training chunk, the evaluations, a planner's check) then reuses one trace
+        of MJX's step, and `with_values` copies share it. Such a jitted piece takes a traceable field as
+        an argument, never reads it from `self.config`: it would capture the first caller's tracer."""
+        self.mj_model = mj_model
+        self.sys = mjx.put_model(mj_model, device=jax.local_devices()[0])
+        self._data0 = mjx.make_data(mj_model)
+        self._substeps = int(round(ctrl_dt / sim_dt))
+        self._physics = jax.jit(physics)
 
     # -- what a task implements ------------------------------------------------------------------
     @property

@@ -1,6 +1,6 @@
 """The omni base's library of learned movement primitives.
 
-Trained policies are saved as bundles (`mjxrl.policies`) under `envs/omni/policies/<variant>/`
+Trained policies are saved as bundles (`mjxrl.policies`) under `mjxrl/bundles/<variant>/`
 (`no_payload`, `payload`); `load(variant)` returns a `Library` whose `act(obs)` drives any of the
 eight primitives, picked by name through `index(name)` and an episode of the env's `problem`.
 The table of their errors is `envs.omni.evaluation.table`. `kinematic()` is the baseline beside
@@ -17,7 +17,7 @@ from mjxrl import cli, policies
 from robots import omni
 from robots.omni import PRIMITIVE_INDEX, PRIMITIVES
 
-LIBRARY = Path(__file__).resolve().parents[1] / "envs" / "omni" / "policies"
+LIBRARY = Path(__file__).resolve().parent / "bundles"  # the shipped primitive policies
 VARIANTS = ("no_payload", "payload")
 
 

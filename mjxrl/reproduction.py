@@ -82,7 +82,10 @@ class ReproduceArgs:
     time_limit: float | None = None  # seconds; stop after saving at a chunk boundary (run again to go on)
     rows: tuple[str, ...] = ()  # only these rows of the table (comma-separated; none: every row)
     runs: Path = Path("runs")  # root of the cells' run directories
-    out: Path = Path("benchmarks/results")  # where the table's JSON, markdown and figure go
+    out: Path = Path(
+        "outputs/tables"
+    )  # where the table's JSON, markdown and figure go (benchmarks/results: the shipped)
+    overwrite: bool = False  # replace a table JSON in `out` that is not this table's own (a continuation is)
 
     def __post_init__(self):
         if self.scale not in SCALES:
@@ -217,6 +220,20 @@ def _evaluate(cell: Cell, row: dict, planners: tuple, settings: dict) -> None:
         row["status"] = "evaluated"
 
 
+def _check_output(path: Path, root: Path, overwrite: bool) -> None:
+    """An existing table JSON is replaced only when it is this table's own (every cell it lists lies
+    under this table's and scale's run root and holds its run: a continuation, or another row of the
+    same table) or with `overwrite=true`."""
+    if overwrite or not path.is_file():
+        return
+    try:
+        listed = [Path(c["run_dir"]) for c in json.loads(path.read_text()).get("cells", [])]
+    except (ValueError, TypeError, KeyError, AttributeError):
+        listed = None
+    if listed is None or not all(d.is_relative_to(root) and d.is_dir() for d in listed):
+        raise UsageError(f"{path} exists and is not this table's own; pass overwrite=true to replace it, or out=DIR")
+
+
 def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
     """Train, evaluate and tabulate every cell of the table `args.table` at `args.scale` (see the
     module's docstring); the table's record, also written to `<out>/<name>.json` and `.md`."""
@@ -233,6 +250,7 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
     planners = tuple(table.get("planners", ()))
     name = table_name if args.scale == "gpu" else f"{table_name}_{args.scale}"
     out = Path(args.out)
+    _check_output(out / f"{name}.json", Path(args.runs) / table_name / args.scale, args.overwrite)
     out.mkdir(parents=True, exist_ok=True)
     record = {
         "table": table_name,

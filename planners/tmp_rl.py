@@ -270,7 +270,7 @@ def plan_asp(
     return [edge for _, edge in best[0]], bool(finished)
 
 
-class Learner:
+class RLearner:
     """R(s, a) and rho(s, a) tables, and what each method plans with."""
 
     def __init__(self, office: Office, method: str, cfg: TMPConfig):
@@ -368,7 +368,7 @@ class Job:
     task: tuple
     seed: int
     door_change: tuple | None = None
-    learner: "Learner | None" = None
+    learner: "RLearner | None" = None
 
 
 def experiments(office: Office, jobs: list[Job], episodes: int, cfg: TMPConfig, motion=None) -> list[dict]:
@@ -385,7 +385,7 @@ def experiments(office: Office, jobs: list[Job], episodes: int, cfg: TMPConfig, 
             {
                 "job": job,
                 "rng": np.random.default_rng(job.seed),
-                "learner": job.learner or Learner(office, job.method, cfg),
+                "learner": job.learner or RLearner(office, job.method, cfg),
                 "p_open": dict(office.p_open),
                 "out": {"costs": [], "greedy_expected": [], "explored": [], "planning_seconds": []},
             }
@@ -423,7 +423,7 @@ def experiment(
     seed: int,
     cfg: TMPConfig,
     door_change: tuple | None = None,
-    learner: Learner | None = None,
+    learner: RLearner | None = None,
     motion=None,
 ) -> dict:
     """One run of `episodes` deliveries (`experiments` of one job): its costs, greedy_expected,

@@ -4,7 +4,8 @@ For a path p of joint vectors theta_1..theta_m with gripper positions g_i and gr
   JD(p) = sum_i ||theta_i - theta_{i+1}||      (rad)
   CD(p) = sum_i ||g_i - g_{i+1}||              (m)
   OC(p) = sum_i arccos(q_i^T q_{i+1})          (rad)
-The per-step increments are exposed too, so an environment can accumulate them as it moves.
+Here are the per-step increments, which an environment accumulates as it moves (the planners sum a
+found path's steps in `planners.sampling.core`).
 Quaternions are compared up to sign (q and -q are the same orientation), so the increment is
 arccos(|q_i^T q_{i+1}|).
 """
@@ -34,18 +35,3 @@ def orientation_step(quat_t: jax.Array, quat_tp1: jax.Array) -> jax.Array:
     diff = jnp.linalg.norm(quat_t - sign * quat_tp1, axis=-1)
     total = jnp.linalg.norm(quat_t + sign * quat_tp1, axis=-1)
     return 2.0 * jnp.arctan2(diff, total)
-
-
-def joint_distance(path: jax.Array) -> jax.Array:
-    """JD of a joint path `[m, n]` (rad)."""
-    return jnp.sum(joint_step(path[:-1], path[1:]))
-
-
-def cartesian_distance(path: jax.Array) -> jax.Array:
-    """CD of a gripper path `[m, 3]` (m)."""
-    return jnp.sum(cartesian_step(path[:-1], path[1:]))
-
-
-def orientation_change(quats: jax.Array) -> jax.Array:
-    """OC of a gripper orientation path `[m, 4]` (rad)."""
-    return jnp.sum(orientation_step(quats[:-1], quats[1:]))

@@ -101,11 +101,6 @@ def _as_array(rot, pos, like: jax.Array) -> jax.Array:
     return jnp.stack([jnp.stack(r) for r in rows])
 
 
-def link_transforms(q: jax.Array) -> jax.Array:
-    """World transforms [8, 4, 4] of the frames of links 1..7 and the flange for joints `q: [7]`."""
-    return jnp.stack([_as_array(rot, pos, q[0]) for rot, pos in _chain(q)])
-
-
 def _hand_offset() -> np.ndarray:
     """Transform [4, 4] from the flange to the fingertip centre."""
     c, s = np.cos(HAND_YAW), np.sin(HAND_YAW)

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from agents import ppo, td3
+from agents import off_policy, ppo, td3
 
 
 def _numpy_gae(r, v, v_next, terminal, done, discount, lam):
@@ -75,7 +75,7 @@ def test_td3_target_and_smoothing_by_hand():
     y = td3.td3_target(jnp.array([1.0, 2.0]), jnp.array([0.0, 1.0]), 0.9, jnp.array([[3.0, 2.0], [7.0, 8.0]]))
     np.testing.assert_allclose(y, [1 + 0.9 * 2.0, 2.0], rtol=1e-6)
     q = jnp.array([[1.0, 2.0], [3.0, 5.0]])
-    assert float(td3.critic_loss_value(q, jnp.array([2.0, 4.0]))) == pytest.approx(1.0 + 0.5)
+    assert float(off_policy.critic_loss(q, jnp.array([2.0, 4.0]))) == pytest.approx(1.0 + 0.5)
     assert float(td3.actor_loss_value(jnp.array([1.0, 3.0]))) == pytest.approx(-2.0)
 
 

@@ -26,6 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
         (["env.reward=dense"], "env.reward must be one of const, joint, cartes, orient, got 'dense'"),
         (["network=huge"], "network must be one of default, thesis, got 'huge'"),
         (["seed"], "override 'seed' is not of the form key=value"),
+        (["seed=0,1"], "several values sweep only as a multirun: python -m mjxrl.train -m"),
         (["algo.total_steps=100"], "algo.total_steps=100 leaves no training iteration"),
         (["algo=ppo", "algo.total_steps=100"], "algo.total_steps=100 is less than one PPO iteration of 4096"),
     ],

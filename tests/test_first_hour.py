@@ -54,6 +54,18 @@ def test_resume_with_another_config_names_the_key(tiny_omni_run, tiny_omni_overr
     assert "cannot resume" in err and "Traceback" not in err
 
 
+def test_a_new_run_refuses_a_directory_holding_a_run_and_writes_nothing(tmp_path, tiny_omni_overrides, capsys):
+    """A copy of a finished run without its checkpoints (a results folder, say) is not overwritten."""
+    used = tmp_path / "results"
+    used.mkdir()
+    files = {"config.yaml": "seed: 0\n", "metrics.csv": "env_steps\n16\n", "train_eval.json": "{}\n"}
+    for name, text in files.items():
+        (used / name).write_text(text)
+    assert train.main([*tiny_omni_overrides, f"run_dir={used}"]) == 2
+    _one_line_error(capsys, "already holds a run's files (config.yaml, metrics.csv, train_eval.json)")
+    assert {p.name: p.read_text() for p in used.iterdir()} == files
+
+
 def test_resume_without_checkpoints_refuses_a_used_directory(tmp_path, tiny_omni_overrides, capsys):
     used = tmp_path / "typo"
     used.mkdir()
@@ -299,7 +311,7 @@ def test_every_command_has_help_listing_its_keys_with_defaults(capsys):
 
 
 def test_multirun_sweeps_every_combination(tmp_path, tiny_omni_overrides, capsys):
-    assert train.sweep(["algo=sac,td3", "seed=0,1"]) == [
+    assert config.expand(["algo=sac,td3", "seed=0,1"]) == [
         ["algo=sac", "seed=0"],
         ["algo=sac", "seed=1"],
         ["algo=td3", "seed=0"],

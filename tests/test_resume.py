@@ -90,16 +90,28 @@ def _check_run_directory(run_dir: Path, progress: str) -> None:
     assert "steps 480/480" in progress, progress  # plain progress lines when not on a terminal
 
 
+def _here(run_dir, *args, capsys) -> str:
+    """The same command run in this process (the persistent cache and this worker's traces shared):
+    its stderr."""
+    from mjxrl import train
+
+    capsys.readouterr()
+    assert train.main([*COMMON, *args, f"run_dir={run_dir}"]) == 0
+    return capsys.readouterr().err
+
+
 @pytest.mark.slow
-def test_stop_kill_resume_ends_like_an_uninterrupted_run(tmp_path):
+def test_stop_kill_resume_ends_like_an_uninterrupted_run(tmp_path, capsys):
+    """The straight run, the stop and the last resume run in this process; the run that is SIGKILLed
+    is a process of its own."""
     cache = tmp_path / "jax_cache"
     straight, stopped = tmp_path / "straight", tmp_path / "stopped"
     straight.mkdir()
     stopped.mkdir()
     full = ["algo.total_steps=480", "algo.num_chunks=12"]
 
-    _check_run_directory(straight, _finish(_launch(straight, *full, cache=cache)))
-    _finish(_launch(stopped, "algo.total_steps=160", "algo.num_chunks=4", cache=cache))
+    _check_run_directory(straight, _here(straight, *full, capsys=capsys))
+    _here(stopped, "algo.total_steps=160", "algo.num_chunks=4", capsys=capsys)
     assert _saved_steps(stopped)[-1] == 160
 
     proc = _launch(stopped, *full, "resume=true", cache=cache)
@@ -114,8 +126,10 @@ def test_stop_kill_resume_ends_like_an_uninterrupted_run(tmp_path):
     early = stopped / "train_eval.json"
     assert not early.exists() or json.loads(early.read_text())["env_steps"] == 160
 
-    err = _finish(_launch(stopped, *full, "resume=true", cache=cache))
+    err = _here(stopped, *full, "resume=true", capsys=capsys)
     assert "resumed from the checkpoint" in err
+    walls = [float(r["wall_time"]) for r in csv.DictReader((stopped / "metrics.csv").open())]
+    assert walls == sorted(walls), "the resumed run's wall-time axis continues where it stopped"
 
     a = json.loads((straight / "train_eval.json").read_text())
     b = json.loads((stopped / "train_eval.json").read_text())

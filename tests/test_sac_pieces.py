@@ -6,7 +6,7 @@ import numpy as np
 import optax
 import pytest
 
-from agents import networks, normalizer, replay, sac
+from agents import networks, normalizer, off_policy, replay, sac
 
 
 def test_soft_q_target_by_hand():
@@ -25,7 +25,7 @@ def test_soft_q_target_by_hand():
 def test_critic_actor_and_temperature_losses_by_hand():
     q = jnp.array([[1.0, 2.0], [3.0, 5.0]])
     # errors [[-1, 0], [-1, 1]]: member means 1 and 0.5, halved sum 0.75
-    assert float(sac.critic_loss_value(q, jnp.array([2.0, 4.0]))) == pytest.approx(0.75)
+    assert 0.5 * float(off_policy.critic_loss(q, jnp.array([2.0, 4.0]))) == pytest.approx(0.75)
     # mean(0.5 * -1 - 1, 0.5 * 2 - 3) = mean(-1.5, -2)
     assert float(sac.actor_loss_value(q, jnp.array([-1.0, 2.0]), jnp.asarray(0.5))) == pytest.approx(-1.75)
     log_alpha = jnp.log(0.5)

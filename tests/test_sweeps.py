@@ -135,6 +135,15 @@ def test_reproduce_refuses_bad_input_in_one_line(tmp_path, capsys):
     assert reproduce.main([f"table={bad}", "scale=smoke", f"runs={tmp_path}"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cell panda/sac/ours/seed0" in err[0] and "num_envz" in err[0], err
+    good = tmp_path / "tiny.yaml"
+    good.write_text(TABLE.format(train="algo.num_envs=4"))
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out" / "tiny_smoke.json").write_text('{"cells": [{"run_dir": "/a/shipped/figure"}]}')
+    argv = [f"table={good}", "scale=smoke", f"runs={tmp_path}", f"out={tmp_path / 'out'}"]
+    assert reproduce.main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is not this table's own; pass overwrite=true" in err[0], err
+    assert (tmp_path / "out" / "tiny_smoke.json").read_text().startswith('{"cells": [{"run_dir": "/a/')
     assert reproduce.main(["table=safety", "scale=huge"]) == 2
     assert "scale must be one of gpu, cpu, smoke" in capsys.readouterr().err
     assert reproduce.main(["table=primitives", "rows=no_payload,heavy"]) == 2
@@ -155,3 +164,42 @@ def test_the_shipped_tables_load_and_group_as_their_comments_say(tmp_path):
     assert [(c.row, c.seed) for c in one] == [("payload", 0), ("payload", 1), ("payload", 2)]
     assert one[0].cfg.run_dir == prim[3].cfg.run_dir  # the row's cells keep their directories
     assert {c.row: c.cfg.env.payload_max for c in prim} == {"no_payload": 0.0, "payload": 0.0, "conditioned": 5.0}
+
+
+TWO_SEEDS = """
+name: two_seeds
+envs: [omni_primitive]
+algos: [ppo]
+seeds: [0]
+rows:
+  pair: [seeds=2]
+scales:
+  smoke:
+    train: [{train}]
+    evaluate: {{runs: 2}}
+"""
+
+
+@pytest.mark.slow
+def test_a_table_row_of_two_seeds_trains_both_and_the_first_is_the_run_alone(tiny_omni_run, tmp_path):
+    """`seeds=K` in a table's row trains K seeds in its cell (two lanes of one program); seed 0 of them
+    ends as the same config trained alone with seeds=1 (tiny_omni_run)."""
+    from mjxrl import reproduction
+    from tests.conftest import TINY_OMNI
+
+    path = tmp_path / "two.yaml"
+    path.write_text(TWO_SEEDS.format(train=", ".join(TINY_OMNI[2:])))
+    record = reproduction.reproduce(
+        reproduction.ReproduceArgs(table=str(path), scale="smoke", runs=tmp_path / "runs", out=tmp_path / "out")
+    )
+    assert [c["status"] for c in record["cells"]] == ["evaluated"]
+    cell = tmp_path / "runs" / "two_seeds" / "smoke" / "omni_primitive" / "ppo" / "pair" / "seed0"
+    result = json.loads((cell / "train_eval.json").read_text())
+    assert result["policy"]["seeds"] == 2 and len(result["per_seed"]) == 2
+    assert result["per_seed"][0] != result["per_seed"][1], "two seeds, not one twice"
+    assert {"return_seed0", "return_seed1"} <= set(next(csv.DictReader((cell / "metrics.csv").open())))
+    alone = json.loads((tiny_omni_run / "train_eval.json").read_text())
+    _same_evaluation(
+        {"policy": alone["policy"], "random_policy": alone["random_policy"]},
+        {"policy": result["per_seed"][0], "random_policy": result["random_policy"]},
+    )

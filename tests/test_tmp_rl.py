@@ -74,7 +74,7 @@ def test_the_solver_is_time_bounded(office):
 
 
 def test_r_learning_update_by_hand(office):
-    learner = tmp_rl.Learner(office, "tmp_rl", tmp_rl.TMPConfig(alpha=0.5, beta=0.25))
+    learner = tmp_rl.RLearner(office, "tmp_rl", tmp_rl.TMPConfig(alpha=0.5, beta=0.25))
     e1 = office.edges[0]
     e2 = next(e for e in office.edges if e[0] == e1[2])
     learner.update(e2, -20.0)  # R(s2, a2) = 0.5 * (-20 - (-20) + 0) = 0; rho = 0.75 * -20 + 0.25 * (-20 + 0 - 0)
@@ -88,7 +88,7 @@ def test_r_learning_update_by_hand(office):
 
 def test_simulator_means_match_the_expected_times(office):
     rng = np.random.default_rng(1)
-    plan = tmp_rl.Learner(office, "tmp", tmp_rl.TMPConfig()).greedy(*TASK)
+    plan = tmp_rl.RLearner(office, "tmp", tmp_rl.TMPConfig()).greedy(*TASK)
     samples = np.array([sum(office.execute(plan, rng)) for _ in range(4000)])
     expected = sum(office.expected_seconds(e) for e in plan)
     assert abs(samples.mean() - expected) < 4 * samples.std() / math.sqrt(len(samples))
@@ -102,7 +102,7 @@ def test_tmp_repeats_its_plan_and_learners_improve_on_it(office):
     learned = tmp_rl.experiment(office, "tmp_rl", TASK, 25, 0, cfg)
     assert learned["greedy_expected"][-1] < tmp["greedy_expected"][0]
     with pytest.raises(ValueError, match="method must be"):
-        tmp_rl.Learner(office, "rl", cfg)
+        tmp_rl.RLearner(office, "rl", cfg)
 
 
 def test_lockstep_runs_match_runs_alone_and_use_the_given_motion(office):

@@ -146,20 +146,15 @@ class OmniPrimitive(Task):
 
     def __init__(self, config: PrimitiveConfig = PrimitiveConfig()):
         self.config = config
-        self.mj_model = omni_model.build(
+        model = omni_model.build(
             config.sim_dt, config.payload_mass, (config.payload_x, config.payload_y), config.traction_mu
         )
-        self.sys = mjx.put_model(self.mj_model)
-        self._data0 = mjx.make_data(self.mj_model)
-        self._substeps = int(round(config.ctrl_dt / config.sim_dt))
+        self.setup_mjx(model, config.sim_dt, config.ctrl_dt, self._wheel_physics)
         self.primitive_names = config.names()
         self._indices = jnp.asarray([PRIMITIVE_INDEX[n] for n in self.primitive_names], jnp.int32)
         self._goals = jnp.asarray([PRIMITIVES[n] for n in PRIMITIVES], jnp.float32)  # [8, 2]
         self._payload_body = self.mj_model.body("payload").id
         self._traction = np.array([self.mj_model.actuator(f"traction{i + 1}").id for i in range(3)])
-        # One control period's physics, jitted once per env, so that every program of a process
-        # that steps this env reuses its trace (it reads the model alone; a payload is an argument).
-        self._physics = jax.jit(self._wheel_physics)
 
     @property
     def observation_size(self) -> int:

@@ -149,14 +149,7 @@ class PandaReach(Task):
     def __init__(self, config: ReachConfig = ReachConfig()):
         self.config = config
         self.scene = scenes.load(config.scene)
-        self.mj_model = load_model(config.sim_dt)
-        self.sys = mjx.put_model(self.mj_model)
-        self._data0 = mjx.make_data(self.mj_model)
-        self._substeps = int(round(config.ctrl_dt / config.sim_dt))
-        # One control period's physics, jitted once per env: every program of a process that steps
-        # this env (a training chunk, the evaluations, a planner's check) reuses its trace. It reads
-        # only the model and ctrl_dt, none of the traceable fields, so `with_values` copies share it.
-        self._physics = jax.jit(self._servo_physics)
+        self.setup_mjx(load_model(config.sim_dt), config.sim_dt, config.ctrl_dt, self._servo_physics)
         self._draw_from = jax.jit(self._draw_with)  # the same for a draw of `sample_problem`
 
     @property

@@ -17,6 +17,7 @@ of the file. Files are read with `yaml.safe_load`: a scene is data, never code.
 """
 
 import dataclasses
+import functools
 from pathlib import Path
 
 import jax
@@ -150,7 +151,8 @@ def parse(data, name: str) -> Scene:
 
 
 def load(name_or_path: str) -> Scene:
-    """A built-in scene by name (`none`, `cuboid`, ...) or a scene file by path."""
+    """A built-in scene by name (`none`, `cuboid`, ...) or a scene file by path; a file is parsed once
+    a process while it stays unchanged (a config check, its env and a sweep's cells share the parse)."""
     if name_or_path == "none":
         return parse({"floor": True}, "none")
     path = Path(name_or_path)
@@ -161,6 +163,12 @@ def load(name_or_path: str) -> Scene:
         path = SCENE_DIR / f"{name_or_path}.yaml"
     if not path.is_file():
         raise ValueError(f"env.scene: no scene file at {path}")
+    return _load_file(str(path.resolve()), path.stat().st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=64)
+def _load_file(path: str, mtime_ns: int) -> Scene:
+    path = Path(path)
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as e:
