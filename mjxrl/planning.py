@@ -81,16 +81,11 @@ def load_problems(path: Path, cfg: PlannerConfig, seed: int):
         raise cli.UsageError(f"{path}: expected {{'problems': [{{'start': [7], 'target': [3], ...}}]}} ({e})") from None
     parts = {"boxes": 6, "spheres": 4, "capsules": 7}
     arrays = {k: [_rows(p.get(k), w) for p in items] for k, w in parts.items()}
-    # pad every kind to the largest count with primitives far from the robot
-    far = {
-        "boxes": [100, 100, 100, 0.01, 0.01, 0.01],
-        "spheres": [100, 100, 100, 0.01],
-        "capsules": [100, 100, 100, 100, 100, 100.1, 0.01],
-    }
+    # every kind padded to the largest count (collision.Obstacles.pad: rows far from the robot)
     padded = {}
     for kind, rows in arrays.items():
         most = max(r.shape[0] for r in rows)
-        padded[kind] = np.stack([np.concatenate([r, np.tile(far[kind], (most - r.shape[0], 1))]) for r in rows])
+        padded[kind] = np.stack([collision.Obstacles.pad(r, kind, most) for r in rows])
     floors = np.asarray([-np.inf if p.get("floor") is None else p["floor"] for p in items], np.float32)
     obstacles = collision.Obstacles(
         jnp.asarray(padded["boxes"]),

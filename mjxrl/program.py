@@ -198,7 +198,6 @@ class Program:
         deviations in `policy_std` and each seed's own figures in `per_seed`."""
         cfg = self.cfgs[0]
         key, n = jax.random.PRNGKey(cfg.run.eval_seed), cfg.run.eval_episodes
-        lanes = state if self.batched else jax.tree.map(lambda x: x[None], state)
         values = self.values if self.batched else {}
         randoms = [i * self.seeds for i in range(len(self))] if self.varying else [0]
         source = np.concatenate([np.arange(self.lanes), randoms])
@@ -213,11 +212,12 @@ class Program:
 
             return episodes.evaluate(env, policy, key, n)
 
-        def runner(lanes, values):
+        def runner(state, values):  # inside the program, so that only the leaves the policy reads are gathered
+            lanes = state if self.batched else jax.tree.map(lambda x: x[None], state)
             pick = lambda x: x[source]  # noqa: E731
             return jax.vmap(lane)(jax.tree.map(pick, lanes), jax.tree.map(pick, values), is_random)
 
-        final = jax.device_get(jax.jit(runner)(lanes, values))
+        final = jax.device_get(jax.jit(runner)(state, values))
         summaries = [summary(jax.tree.map(lambda x, i=i: x[i], final)) for i in range(len(source))]
         trained, random = summaries[: self.lanes], summaries[self.lanes :]
         out = []

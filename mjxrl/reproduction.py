@@ -301,7 +301,10 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
         record["groups"].append(
             {
                 "cells": [rows[i]["run_dir"] for i in cells_of],
-                **{k: outcomes[0].get(k) for k in ("setup_seconds", "compile_seconds", "train_seconds")},
+                **{
+                    k: outcomes[0].get(k)
+                    for k in ("setup_seconds", "compile_seconds", "train_seconds", "evaluation_seconds")
+                },
                 "seconds": round(time.perf_counter() - tick[0], 2),
             }
         )

@@ -51,6 +51,27 @@ class Obstacles(NamedTuple):
 
         return Obstacles(rows(boxes, 6), rows(spheres, 4), rows(capsules, 7), jnp.asarray(floor, jnp.float32))
 
+    # Padding: a row that stands for no obstacle is a tiny one far from any robot, so that obstacle
+    # sets of different counts share array shapes (one program) and the padding never collides.
+    FAR = 100.0
+    PAD = {
+        "boxes": (FAR, FAR, FAR, 0.01, 0.01, 0.01),
+        "spheres": (FAR, FAR, FAR, 0.01),
+        "capsules": (FAR, FAR, FAR, FAR, FAR, FAR + 0.1, 0.01),
+    }
+
+    @staticmethod
+    def pad(rows: np.ndarray, kind: str, count: int) -> np.ndarray:
+        """`rows` [K, W] of `kind` padded to `count` rows with the far-away padding row."""
+        rows = np.asarray(rows, np.float32).reshape(-1, len(Obstacles.PAD[kind]))
+        return np.concatenate([rows, np.tile(np.float32(Obstacles.PAD[kind]), (count - rows.shape[0], 1))])
+
+    @staticmethod
+    def real(rows: np.ndarray) -> np.ndarray:
+        """The rows of one kind that are obstacles, not padding (NumPy, on the host)."""
+        rows = np.asarray(rows)
+        return rows[np.abs(rows[:, :3]).max(axis=1) < Obstacles.FAR / 2] if rows.size else rows
+
 
 class RobotSpheres(NamedTuple):
     """The collision model of the Panda (NumPy constants): a sphere cover and the capsules."""

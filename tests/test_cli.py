@@ -66,3 +66,16 @@ def test_readme_test_command_is_what_ci_runs():
     assert "python -m mjxrl.train env=panda algo=sac" in commands[0]
     ci = [line for line in (ROOT / ".ci" / "run").read_text().splitlines() if line and not line.startswith("#")]
     assert commands[1] in ci, (commands[1], ci)
+
+
+def test_the_run_directory_is_our_own_key_and_hydras_name_reads_as_it_with_a_note(tmp_path, capsys):
+    from mjxrl import config
+
+    assert config.load([f"run_dir={tmp_path / 'a'}"]).run_dir == tmp_path / "a"
+    assert capsys.readouterr().err == ""
+    assert config.load([f"hydra.run.dir={tmp_path / 'b'}"]).run_dir == tmp_path / "b"
+    note = capsys.readouterr().err.strip().splitlines()
+    assert note == ["note: hydra.run.dir is now run_dir; hydra.run.dir is read as run_dir for one release"], note
+    assert str(config.load([]).run_dir).startswith("outputs/")
+    # a key given twice takes its last value (a table's row overrides its scale's settings so)
+    assert config.load(["algo.num_envs=4", "algo.num_envs=8"]).algo.num_envs == 8

@@ -78,7 +78,7 @@ def _same_evaluation(a: dict, b: dict) -> None:
 def test_a_table_in_one_program_stops_continues_and_ends_as_its_cells_alone(tiny_panda_run, tmp_path, capsys):
     """Two cells (max_speed and reward traced) in one program, stopped by time_limit after the first
     chunk, continued by the same command: the cell with the defaults ends as tiny_panda_run (the same
-    config, trained alone by `train.run`) ends."""
+    config, trained alone by `driver.train`) ends."""
     from mjxrl import reproduction
 
     train = ", ".join([*TINY_PANDA[2:], "checkpoint_every=1"])

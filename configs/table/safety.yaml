@@ -2,7 +2,7 @@
 # configurations x runs and rho_collide over configurations, per scene and algorithm.
 #   python -m mjxrl.reproduce table=safety [scale=gpu|cpu|smoke] [time_limit=SECONDS]
 # Cells: every env x algo x row x seed. Each row is a set of overrides named in the table; cells that
-# differ only in seed and the env's traceable keys train as one program (mjxrl.sweeps).
+# differ only in seed and the env's traceable keys train as one program (mjxrl.program).
 paper: safety                     # the figures beside ours (mjxrl.papers.THESIS_SAFETY)
 envs: [panda, panda_cuboid, panda_pole, panda_wall, panda_stick, panda_poles]
 algos: [sac, td3]

@@ -173,16 +173,11 @@ class PandaReach(Task):
         """The target (green sphere of the success radius) and the episode's obstacles (red)."""
         green, red = (0.1, 0.75, 0.25, 0.6), (0.85, 0.2, 0.15, 0.8)
         out = [Marker("sphere", (self.config.distance_threshold, 0, 0), green, tuple(map(float, info["target"])))]
-        obstacles = info["obstacles"]
-        for b in jax.device_get(obstacles.boxes):
-            if abs(b[:3]).max() < 5:  # padding rows sit far from the robot
-                out.append(Marker("box", tuple(b[3:]), red, tuple(b[:3])))
-        for s in jax.device_get(obstacles.spheres):
-            if abs(s[:3]).max() < 5:
-                out.append(Marker("sphere", (s[3], 0, 0), red, tuple(s[:3])))
-        for c in jax.device_get(obstacles.capsules):
-            if abs(c[:3]).max() < 5:
-                out.append(Marker("capsule", (c[6], 0, 0), red, fromto=tuple(c[:6])))
+        obstacles = jax.device_get(info["obstacles"])
+        real = collision.Obstacles.real
+        out += [Marker("box", tuple(b[3:]), red, tuple(b[:3])) for b in real(obstacles.boxes)]
+        out += [Marker("sphere", (s[3], 0, 0), red, tuple(s[:3])) for s in real(obstacles.spheres)]
+        out += [Marker("capsule", (c[6], 0, 0), red, fromto=tuple(c[:6])) for c in real(obstacles.capsules)]
         return out
 
     def camera(self, info: dict) -> Camera:
