@@ -13,7 +13,9 @@ Values: integers (`100000`, `1e5`, `100_000`), numbers, `true`/`false`, strings,
 import dataclasses
 import inspect
 import re
+import signal
 import sys
+import threading
 import types
 import typing
 from collections.abc import Callable
@@ -25,6 +27,10 @@ REQUIRED = object()  # the default of a key that must be given
 
 class UsageError(ValueError):
     """Input a user must change; the message is one line."""
+
+
+class Interrupted(Exception):
+    """Ctrl-C (SIGINT) or a scheduler's SIGTERM, handled: the message says what was kept and how to go on."""
 
 
 def required(help_default: str = "") -> Any:
@@ -202,15 +208,32 @@ def help_text(doc: str, spec: type | None = None, sections: dict[str, Any] | Non
     return "\n".join(lines)
 
 
+def _terminate(signum, frame):  # a scheduler's SIGTERM is handled as Ctrl-C
+    raise KeyboardInterrupt
+
+
 def main(body: Callable[[list[str]], int | None], usage: Callable[[], str], argv: list[str] | None = None) -> int:
     """Run `body(argv)` as a command: `-h`/`--help` prints `usage()`; a UsageError (or another error a
-    user can act on: a missing file, say) prints one line and returns 2."""
+    user can act on: a missing file, say) prints one line and returns 2; Ctrl-C or SIGTERM prints one
+    line (what was kept, and how to go on where the command says) and returns 130."""
     argv = sys.argv[1:] if argv is None else list(argv)
     if any(a in ("-h", "--help") for a in argv):
         print(usage())
         return 0
+    previous = signal.getsignal(signal.SIGTERM) if threading.current_thread() is threading.main_thread() else None
+    if previous is not None:
+        signal.signal(signal.SIGTERM, _terminate)
     try:
         return body(argv) or 0
     except UsageError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except Interrupted as e:
+        print(f"interrupted: {e}", file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)

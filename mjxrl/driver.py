@@ -29,7 +29,7 @@ from rich.progress import BarColumn, Progress, TextColumn
 
 from mjxrl import config, curves, report, runs
 from mjxrl.checkpoint import Checkpointer
-from mjxrl.cli import UsageError
+from mjxrl.cli import Interrupted, UsageError
 from mjxrl.logger import RunLogger
 from mjxrl.program import Program, plan
 
@@ -198,30 +198,24 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
                 steps = env_steps(state)
                 wall = round(offset + setup + compile_time + train_time, 3)
                 rate = iterations * learner.steps_per_iteration * program.seeds / elapsed
-                rows = []
-                for i in range(len(cfgs)):
-                    m = program.cell(metrics, i)
-                    diverged[i] |= _diverged(m)
-                    rows.append(
-                        {"env_steps": steps, "wall_time": wall, "steps_per_second": rate, **row(m, program.seeds)}
-                    )
-                    loggers[i].log(rows[-1])
-                with np.errstate(all="ignore"), warnings.catch_warnings():
-                    warnings.simplefilter("ignore", RuntimeWarning)  # no cell ended an episode: NaN
-                    keys = [k for k in ("return", "success_rate") if k in rows[0]]
-                    mean = {k: float(np.nanmean([r[k] for r in rows])) for k in keys}
+                mean = _log(program, loggers, metrics, diverged, env_steps=steps, wall_time=wall, steps_per_second=rate)
                 eta = (total - steps) * train_time / max(trained, 1)
                 display.update({"env_steps": steps, "steps_per_second": rate * len(cfgs), **mean}, eta)
                 last = done + iterations == learner.iterations
                 if chunk % first.run.checkpoint_every == 0 or last or time.time() >= deadline:
-                    for i, cfg in enumerate(cfgs):
-                        meta = {"env_steps": steps, "wall_time": wall, "config": cfg.to_dict()}
-                        checkpointers[i].save(steps, program.cell(state, i), meta)
+                    _save(program, checkpointers, state, steps, wall)
                 if time.time() >= deadline and not last:
                     stopped = True
                     break
             if not stopped:
                 display.stage("evaluating")
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the last whole chunk's state is kept
+            display.close()
+            steps = env_steps(state)
+            if steps not in checkpointers[0].steps():
+                _save(program, checkpointers, state, steps, round(offset + setup + compile_time + train_time, 3))
+            where_to = where[0].path if len(cfgs) == 1 else f"{len(cfgs)} cells' directories"
+            raise Interrupted(f"saved at {steps:,} env steps in {where_to}") from None
         finally:
             display.close()
     finally:
@@ -230,40 +224,59 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
     steps = env_steps(state)
     eval_tick = time.perf_counter()
     if stopped:
-        console.print(f"stopped at the time limit after {steps:,} env steps; resume=true continues", highlight=False)
+        console.print(
+            f"stopped at the time limit after {steps:,} env steps; the same command continues", highlight=False
+        )
         results = [None] * len(cfgs)
     else:
         cells = "" if len(cfgs) == 1 else f" of each of {len(cfgs)} cells"
         console.print(f"evaluating the policy{cells} on {first.run.eval_episodes} episodes ...", highlight=False)
         results = program.final_evaluation(state)
     evaluation = time.perf_counter() - eval_tick
+    seconds = {"setup": setup, "compile": compile_time, "train": train_time, "evaluation": evaluation}
+    return _outcomes(program, where, results, diverged, stopped, steps, seconds)
+
+
+def _save(program: Program, checkpointers: list[Checkpointer], state, steps: int, wall: float) -> None:
+    for i, cfg in enumerate(program.cfgs):
+        meta = {"env_steps": steps, "wall_time": wall, "config": cfg.to_dict()}
+        checkpointers[i].save(steps, program.cell(state, i), meta)
+
+
+def _log(program: Program, loggers: list[RunLogger], metrics: dict, diverged: list[bool], **head) -> dict:
+    """Each cell's row of a chunk logged (`head` first: env steps, wall time, rate), its divergence
+    noted; the means over the cells of their return and success (for the progress line)."""
+    rows = []
+    for i, logger in enumerate(loggers):
+        m = program.cell(metrics, i)
+        diverged[i] |= _diverged(m)
+        rows.append({**head, **row(m, program.seeds)})
+        logger.log(rows[-1])
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # no cell ended an episode: NaN
+        keys = [k for k in ("return", "success_rate") if k in rows[0]]
+        return {k: float(np.nanmean([r[k] for r in rows])) for k in keys}
+
+
+def _outcomes(program: Program, where: list, results: list, diverged: list, stopped: bool, steps: int, seconds: dict):
+    """Each cell's train_eval.json, curves and report written (where it finished); its outcome."""
     out = []
     for i, w in enumerate(where):
         result = results[i]
         if result is not None:
             result.update(
                 env_steps=steps,
-                train_seconds=round(train_time, 2),
-                setup_seconds=round(setup + compile_time, 2),
-                cells_in_program=len(cfgs),
+                train_seconds=round(seconds["train"], 2),
+                setup_seconds=round(seconds["setup"] + seconds["compile"], 2),
+                cells_in_program=len(program),
                 diverged=diverged[i],
             )
             w.train_eval.write_text(json.dumps(result, indent=2) + "\n")
             curves.learning_curves([w.path], w.curves, [w.path.name])
             report.write(w.path)
         status = "diverged" if diverged[i] else ("stopped" if stopped else "finished")
-        out.append(
-            {
-                "run_dir": str(w.path),
-                "status": status,
-                "env_steps": steps,
-                "result": result,
-                "setup_seconds": round(setup, 2),
-                "compile_seconds": round(compile_time, 2),
-                "train_seconds": round(train_time, 2),
-                "evaluation_seconds": round(evaluation, 2),
-            }
-        )
+        outcome = {"run_dir": str(w.path), "status": status, "env_steps": steps, "result": result}
+        out.append(outcome | {f"{k}_seconds": round(v, 2) for k, v in seconds.items()})
     return out
 
 

@@ -109,7 +109,12 @@ def load_table(name: str) -> dict:
     if not path.is_file():
         known = ", ".join(sorted(p.stem for p in TABLES.glob("*.yaml")))
         raise UsageError(f"unknown table {name!r}; tables: {known}")
-    table = yaml.safe_load(path.read_text())
+    try:
+        table = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise UsageError(f"{path} is not valid YAML ({str(e).splitlines()[0]})") from None
+    if not isinstance(table, dict):
+        raise UsageError(f"{path}: a table is a mapping of envs, algos, seeds, rows and scales")
     for key in ("envs", "algos", "seeds", "rows", "scales"):
         if key not in table:
             raise UsageError(f"{path}: the table needs a '{key}' entry")
@@ -319,7 +324,11 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
 
     if train:
         deadline = time.time() + args.time_limit if args.time_limit else float("inf")
-        driver.train([todo[i].cfg for i in train], deadline, console, after)
+        try:
+            driver.train([todo[i].cfg for i in train], deadline, console, after)
+        except cli.Interrupted as e:
+            write()
+            raise cli.Interrupted(f"{e}; the same command continues") from None
     _curves(record, out / f"{name}_curves.png")
     write()
     done = sum(r.get("evaluation") is not None for r in rows)

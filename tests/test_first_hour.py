@@ -339,3 +339,34 @@ def test_args_dataclasses_reject_what_they_must(capsys):
     _one_line_error(capsys, "holds no config.yaml")
     assert evaluate.main(["run=x", "planners=astar"]) == 2
     _one_line_error(capsys, "planners must be 'none' or some of rrt, rrtc, prm, lazyprm")
+
+
+def test_ctrl_c_keeps_the_last_chunk_says_how_to_go_on_and_exits_130(
+    tmp_path, tiny_omni_overrides, capsys, monkeypatch
+):
+    """Ctrl-C arrives while the second chunk trains (simulated at `Program.train`; the handling is the
+    command's own): the first chunk's state is saved though no checkpoint was due, one line says so with
+    the exact command that continues, and that command ends the run."""
+    from mjxrl import program
+
+    real, calls = program.Program.train, []
+
+    def interrupted_second_chunk(self, state, iterations):
+        calls.append(iterations)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(self, state, iterations)
+
+    monkeypatch.setattr(program.Program, "train", interrupted_second_chunk)
+    run_dir = tmp_path / "run"
+    assert train.main([*tiny_omni_overrides, f"run_dir={run_dir}"]) == 130
+    err = capsys.readouterr().err.strip().splitlines()
+    assert "Traceback" not in "\n".join(err) and err[-1].startswith("interrupted: saved at 80 env steps in "), err
+    assert runs.checkpoint_steps(run_dir / "checkpoints") == [80]
+    monkeypatch.undo()
+    command = err[-1].split("continue with: python -m mjxrl.train ", 1)[1].split()
+    assert command[-2:] == [f"run_dir={run_dir}", "resume=true"]
+    assert train.main(command) == 0
+    rows = list(csv.DictReader((run_dir / "metrics.csv").open()))
+    assert [int(r["env_steps"]) for r in rows] == [80, 160]
+    assert json.loads((run_dir / "train_eval.json").read_text())["env_steps"] == 160
