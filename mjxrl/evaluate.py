@@ -17,7 +17,7 @@ from pathlib import Path
 from rich.console import Console
 
 from mjxrl import cli, report, runs, runtime
-from mjxrl.evaluation import EvaluateArgs, Progress, evaluate_run
+from mjxrl.evaluation import EvaluateArgs, Progress, describe, evaluate_run
 from planners.sampling import PlannerConfig
 
 
@@ -32,9 +32,9 @@ def _main(argv: list[str]) -> int:
     runtime.configure()
     args, sections = cli.parse(EvaluateArgs, argv, {"planner": PlannerConfig()})
     json_path = _output(args)
-    runs.read_config(args.run)  # refuse a missing or foreign directory before saying anything
+    cfg = runs.read_config(args.run)  # refuse a missing or foreign directory before saying anything
     console = Console(stderr=True)
-    console.print(f"evaluating {args.run} ...", highlight=False)
+    console.print(f"evaluating {args.run}: {describe(args, cfg.env_name)} ...", highlight=False)
     result = evaluate_run(args, sections["planner"], Progress())
     report.write_evaluation(args.run, result, json_path)
     if "primitives" in result:

@@ -50,17 +50,37 @@ class EvaluateArgs:
 
 
 class Progress:
-    """One line per stage on stderr, with the rate and the time left while a stage runs."""
+    """One line per batch on stderr: the stage, its count, its seconds and the time left.
+
+    Reports come at the end of a batch, so a stage's clock starts where the previous report (or the
+    evaluation) left off: its first batch, compilation included, is in its seconds and its time left."""
 
     def __init__(self):
-        self.console, self.stage, self.tick = Console(stderr=True), None, time.perf_counter()
+        self.console, self.stage = Console(stderr=True), None
+        self.tick = self.last = time.perf_counter()
 
     def __call__(self, stage: str, done: int, total: int) -> None:
+        now = time.perf_counter()
         if stage != self.stage:
-            self.stage, self.tick = stage, time.perf_counter()
-        elapsed = time.perf_counter() - self.tick
+            self.stage, self.tick = stage, self.last
+        self.last = now
+        elapsed = now - self.tick
         left = elapsed / max(done, 1) * (total - done)
         self.console.print(f"  {stage}: {done:,}/{total:,} ({elapsed:.0f} s, about {left:.0f} s left)", highlight=False)
+
+
+def describe(args: EvaluateArgs, env_name: str) -> str:
+    """What an evaluation of a run of `env_name` will do, said before it starts (it can take minutes)."""
+    entry = ENVS.get(env_name)
+    if entry.evaluation.name == "safety":
+        work = f"{args.n_configs} configurations x {args.repeats} runs (rho_find), {args.safety_configs} (rho_collide)"
+        if args.planners and entry.problems is not None:
+            work += f", {', '.join(args.planners)} on the {args.n_configs} configurations (smoothness)"
+    elif entry.evaluation.name == "primitives":
+        work = f"{args.runs} runs of each primitive"
+    else:
+        work = f"{args.runs} episodes"
+    return f"{work}, in batches of {args.batch}"
 
 
 def evaluate_run(args: EvaluateArgs, planner: PlannerConfig | None = None, progress=None) -> dict:

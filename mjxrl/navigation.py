@@ -385,6 +385,13 @@ def run(args: NavigateArgs, cfg: grid_vi.GridConfig) -> dict:
     if payload is not None and (warning := payload_warning(env, payload)):
         print(warning, file=sys.stderr)
     starts, goals, hidden = draw_runs(m, args, cfg)
+    placed = hidden.reshape(len(hidden), -1).sum(axis=1)
+    if placed.min() < args.obstacles:
+        print(
+            f"warning: obstacles={args.obstacles} but only {placed.min()}-{placed.max()} fit a run's first path "
+            "where the goal stays reachable; navigation.json records the count placed",
+            file=sys.stderr,
+        )
     tick = time.perf_counter()
     result = navigate(m, act, env, starts, goals, hidden, cfg, args.sensing, args.max_primitives, args.radius, payload)
     result.update(
@@ -395,6 +402,7 @@ def run(args: NavigateArgs, cfg: grid_vi.GridConfig) -> dict:
         radius_m=args.radius,
         payload=payload,
         obstacles_per_run=args.obstacles,
+        obstacles_placed=placed.tolist(),
         grid=dataclasses.asdict(cfg),
     )
     out = args.out

@@ -82,10 +82,9 @@ class ReproduceArgs:
     time_limit: float | None = None  # seconds; stop after saving at a chunk boundary (run again to go on)
     rows: tuple[str, ...] = ()  # only these rows of the table (comma-separated; none: every row)
     runs: Path = Path("runs")  # root of the cells' run directories
-    out: Path = Path(
-        "outputs/tables"
-    )  # where the table's JSON, markdown and figure go (benchmarks/results: the shipped)
+    out: Path = Path("outputs/tables")  # the table's JSON, markdown and figure (benchmarks/results: the shipped)
     overwrite: bool = False  # replace a table JSON in `out` that is not this table's own (a continuation is)
+    plan: bool = False  # print the table's programs, env steps and predicted times, and run nothing
 
     def __post_init__(self):
         if self.scale not in SCALES:
@@ -225,6 +224,49 @@ def _evaluate(cell: Cell, row: dict, planners: tuple, settings: dict) -> None:
         row["status"] = "evaluated"
 
 
+def _previous(path: Path) -> dict | None:
+    """The table's earlier record at `path`, where it was measured on this process' device."""
+    try:
+        record = json.loads(path.read_text())
+        return record if record["device"]["device_kind"] == jax.devices()[0].device_kind else None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _seconds(record: dict | None, cells: list[str]) -> dict | None:
+    """The phases' seconds of the program of exactly these cells in an earlier record of this table."""
+    for g in (record or {}).get("groups", []):
+        if sorted(g.get("cells", [])) == sorted(cells) and not g.get("stopped"):
+            return {k: g.get(f"{k}_seconds") for k in ("setup", "compile", "train", "evaluation")}
+    return None
+
+
+def plan_lines(todo: list[Cell], previous: dict | None) -> list[str]:
+    """What a table will run: each program's cells, lanes, traced values and env steps, and the time of
+    each phase measured by the last run of the same program on this card (where there is one)."""
+    groups = program.plan([c.cfg for c in todo])
+    lines = [f"{len(todo)} cells in {len(groups)} program(s):"]
+    for n, index in enumerate(groups):
+        cells = [todo[i] for i in index]
+        first = cells[0].cfg
+        _, learner = runs.build(first, check=False)
+        lanes = len(cells) * first.run.seeds
+        traced = [f for f in program.traceable(first) if len({str(getattr(c.cfg.env, f)) for c in cells}) > 1]
+        rows = ", ".join(dict.fromkeys(c.row for c in cells))
+        lines.append(
+            f"  [{n + 1}] {first.algo_name} on {first.env_name}, rows {rows}: {len(cells)} cells x "
+            f"{first.run.seeds} seed(s) = {lanes} lanes, {lanes * learner.total_steps:,} env steps; "
+            f"traced: {', '.join(traced) or 'none'}"
+        )
+        seconds = _seconds(previous, [str(c.cfg.run_dir) for c in cells])
+        if seconds and all(v is not None for v in seconds.values()):
+            phases = ", ".join(f"{k} {v:.0f} s" for k, v in seconds.items())
+            lines.append(f"      last run on this card: {phases} ({sum(seconds.values()):.0f} s)")
+        else:
+            lines.append("      no earlier run of this program on this card")
+    return lines
+
+
 def _check_output(path: Path, root: Path, overwrite: bool) -> None:
     """An existing table JSON is replaced only when it is this table's own (every cell it lists lies
     under this table's and scale's run root and holds its run: a continuation, or another row of the
@@ -255,6 +297,11 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
     planners = tuple(table.get("planners", ()))
     name = table_name if args.scale == "gpu" else f"{table_name}_{args.scale}"
     out = Path(args.out)
+    previous = _previous(out / f"{name}.json")
+    if args.plan:
+        print("\n".join([f"table {table_name} ({args.scale}): " + line for line in plan_lines(todo, previous)[:1]]))
+        print("\n".join(plan_lines(todo, previous)[1:]))
+        return {"table": table_name, "scale": args.scale, "planned": True}
     _check_output(out / f"{name}.json", Path(args.runs) / table_name / args.scale, args.overwrite)
     out.mkdir(parents=True, exist_ok=True)
     record = {
@@ -262,7 +309,7 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
         "scale": args.scale,
         **runtime.provenance(),
         "evaluate": settings,
-        "groups": [],
+        "groups": (previous or {}).get("groups", []),  # each program's phases, the latest run of each
         "cells": [],
         "rows": [],
     }
@@ -286,9 +333,8 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
         (out / f"{name}.md").write_text(_markdown(record))
 
     write()
-    console.print(
-        f"table {table_name} ({args.scale}): {len(todo)} cells in {len(program.plan([c.cfg for c in todo]))} program(s)"
-    )
+    lines = plan_lines(todo, previous)
+    console.print(f"table {table_name} ({args.scale}): " + "\n".join(lines), highlight=False)
     for i, c in enumerate(todo):  # trained by an earlier call that stopped before evaluating them
         if finished[i] and rows[i].get("evaluation") is None:
             rows[i]["status"] = "finished"
@@ -303,9 +349,12 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
 
     def after(index: list[int], outcomes: list[dict]) -> None:
         cells_of = [train[i] for i in index]
+        mine = sorted(rows[i]["run_dir"] for i in cells_of)
+        record["groups"] = [g for g in record["groups"] if sorted(g.get("cells", [])) != mine]
         record["groups"].append(
             {
                 "cells": [rows[i]["run_dir"] for i in cells_of],
+                "stopped": any(o["status"] == "stopped" for o in outcomes),
                 **{
                     k: outcomes[0].get(k)
                     for k in ("setup_seconds", "compile_seconds", "train_seconds", "evaluation_seconds")

@@ -203,3 +203,16 @@ def test_a_table_row_of_two_seeds_trains_both_and_the_first_is_the_run_alone(tin
         {"policy": alone["policy"], "random_policy": alone["random_policy"]},
         {"policy": result["per_seed"][0], "random_policy": result["random_policy"]},
     )
+
+
+def test_plan_true_prints_the_programs_and_runs_nothing(tmp_path, capsys):
+    from mjxrl import reproduce
+
+    argv = ["table=smoothness", "plan=true", f"runs={tmp_path / 'runs'}", f"out={tmp_path / 'out'}"]
+    assert reproduce.main(argv) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == "table smoothness (gpu): 144 cells in 4 program(s):", out[0]
+    programs = [line for line in out if line.startswith("  [")]
+    assert len(programs) == 4 and "36 cells x 1 seed(s) = 36 lanes" in programs[0], programs
+    assert "traced: max_speed, reward" in programs[0] and "no earlier run" in out[2]
+    assert not (tmp_path / "runs").exists() and not (tmp_path / "out").exists()
