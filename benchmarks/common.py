@@ -3,6 +3,7 @@ after warm-up."""
 
 import argparse
 import json
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -49,15 +50,17 @@ def time_compiled(fn: Callable, *args, repeats: int = 3) -> tuple[float, float, 
 
 
 def write(name: str, record: dict, out_dir: Path | None = None, overwrite: bool = False) -> Path:
-    """`out_dir/name.json` (default outputs/benchmarks); a file this process did not write is refused
-    (one line, exit 2) unless `overwrite`."""
+    """`out_dir/name.json` (default outputs/benchmarks), written whole (a temporary file renamed); a
+    file this process did not write is refused (one line, exit 2) unless `overwrite`."""
     out_dir = Path(out_dir) if out_dir else OUT
     path = out_dir / f"{name}.json"
-    if path.exists() and path.resolve() not in _written and not overwrite and not name.startswith("."):
+    if path.exists() and path.resolve() not in _written and not overwrite:
         print(f"error: {path} exists; pass --overwrite to replace it, or --out DIR / --name NAME", file=sys.stderr)
         sys.exit(2)
     out_dir.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(record, indent=2) + "\n")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}")  # whole or not at all: a reader never sees half a file
+    tmp.write_text(json.dumps(record, indent=2) + "\n")
+    tmp.replace(path)
     _written.add(path.resolve())
     return path
 

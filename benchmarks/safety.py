@@ -51,13 +51,13 @@ ROW_KEYS = ("rho_find", "rho_collide", "collide_episodes", "configs_found", "mea
 
 
 def merge(name: str, out: Path, record: dict) -> Path:
-    """Write `<name>.json`: `record` with the rows of every part file under `<name>_parts/`."""
+    """Write `<name>.json`: `record` with the rows of every part file under `<name>_parts/` (several
+    processes and invocations with the same `--name` fill one table, so it replaces what it finds)."""
     record = dict(record, scenes={})
     for part in sorted((out / f"{name}_parts").glob("*.json")):
         row = json.loads(part.read_text())
         record["scenes"].setdefault(row.pop("env"), {})[row.pop("key")] = row
-    tmp = write(f".{name}.{os.getpid()}", record, out)
-    return tmp.replace(out / f"{name}.json")
+    return write(name, record, out, overwrite=True)  # the parts' table, merged by design
 
 
 def run_pair(env_name: str, algo: str, args, scale: dict, out: Path) -> dict:

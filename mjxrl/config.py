@@ -79,24 +79,33 @@ def _field_names(cls: type) -> list[str]:
     return [f.name for f in dataclasses.fields(cls)]
 
 
-def _pairs(overrides: list[str], note=None) -> list[tuple[str, str]]:
+def renamed(words: list[str]) -> list[str]:
+    """`words` with hydra's names of the run directory read as `run_dir`, a one-line note on stderr each."""
+    out = []
+    for word in words:
+        key, eq, value = word.partition("=")
+        if eq and key in RENAMED:
+            print(
+                f"note: {key} is now {RENAMED[key]}; {key} is read as {RENAMED[key]} for one release", file=sys.stderr
+            )
+            word = f"{RENAMED[key]}={value}"
+        out.append(word)
+    return out
+
+
+def _pairs(overrides: list[str]) -> list[tuple[str, str]]:
     pairs = []
     for item in overrides:
         key, eq, value = item.partition("=")
         if not eq or not key:
             raise ConfigError(f"override '{item}' is not of the form key=value")
-        if key in RENAMED:
-            if note is not None:
-                note(f"note: {key} is now {RENAMED[key]}; {key} is read as {RENAMED[key]} for one release")
-            key = RENAMED[key]
         pairs.append((key, value))
     return pairs
 
 
-def choices(overrides: list[str]) -> dict[str, str]:
-    """The env and algo that `overrides` select (panda and sac by default), each checked."""
+def _choices(pairs: list[tuple[str, str]]) -> dict[str, str]:
     choice = dict(DEFAULTS)
-    for key, value in _pairs(overrides):
+    for key, value in pairs:
         if key in GROUPS:
             try:
                 GROUPS[key].get(value)
@@ -106,15 +115,16 @@ def choices(overrides: list[str]) -> dict[str, str]:
     return choice
 
 
-def _warn(line: str) -> None:
-    print(line, file=sys.stderr)
+def choices(overrides: list[str]) -> dict[str, str]:
+    """The env and algo that `overrides` select (panda and sac by default), each checked."""
+    return _choices(_pairs(overrides))
 
 
 def load(overrides: list[str], run_dir: Path | None = None) -> Config:
     """A checked Config of `key=value` words; `run_dir` when the words name none (default
     outputs/DATE/TIME)."""
-    pairs = _pairs(overrides, note=_warn)
-    choice = choices(overrides)
+    pairs = _pairs(renamed(overrides))
+    choice = _choices(pairs)
     values: dict[str, dict] = {group: {} for group in GROUPS}
     top: dict[str, str] = {}
     top_keys = _field_names(RunConfig)

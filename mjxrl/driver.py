@@ -210,7 +210,6 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
             if not stopped:
                 display.stage("evaluating")
         except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the last whole chunk's state is kept
-            display.close()
             steps = env_steps(state)
             if steps not in checkpointers[0].steps():
                 _save(program, checkpointers, state, steps, round(offset + setup + compile_time + train_time, 3))
@@ -280,31 +279,37 @@ def _outcomes(program: Program, where: list, results: list, diverged: list, stop
     return out
 
 
+def build(cfgs: list[config.Config]) -> list[tuple[list[int], Program]]:
+    """The programs of `cfgs` (`plan`), each built once (its env and learner): (indices, program)."""
+    return [(index, Program([cfgs[i] for i in index])) for index in plan(cfgs)]
+
+
 def train(
     cfgs: list[config.Config],
     deadline: float = float("inf"),
     console: Console | None = None,
     after: Callable[[list[int], list[dict]], None] | None = None,
+    programs: list[tuple[list[int], Program]] | None = None,
 ) -> list[dict]:
     """Train every cell of `cfgs`: every directory and resumed configuration checked first, then
-    program after program (`train_program`), `after(indices, outcomes)` called after each; the
-    per-cell outcomes in the order of `cfgs`. Programs left when `deadline` passes (after one chunk at
-    least) or after a program stopped are not started, their cells "pending"."""
+    program after program (`train_program`; `programs`, `build(cfgs)` by default),
+    `after(indices, outcomes)` called after each; the per-cell outcomes in the order of `cfgs`.
+    Programs left when `deadline` passes (after one chunk at least) or after a program stopped are not
+    started, their cells "pending"."""
     console = console or Console(stderr=True)
     for cfg in cfgs:
         runs.check_start(cfg)
-    groups = plan(cfgs)
-    programs = [Program([cfgs[i] for i in index]) for index in groups]
-    for p in programs:
+    programs = build(cfgs) if programs is None else programs
+    for _, p in programs:
         for cfg in p.cfgs:
             runs.check_saved_config(cfg, p.learner.resumable)
     out: list[dict | None] = [None] * len(cfgs)
-    for n, (index, p) in enumerate(zip(groups, programs, strict=True)):
+    for n, (index, p) in enumerate(programs):
         if n and (time.time() >= deadline or any(o and o["status"] == "stopped" for o in out)):
             break
-        if len(groups) > 1:
+        if len(programs) > 1:
             first = p.cfgs[0]
-            console.print(f"[program {n + 1}/{len(groups)}] {first.algo_name} on {first.env_name}: {len(p)} cell(s)")
+            console.print(f"[program {n + 1}/{len(programs)}] {first.algo_name} on {first.env_name}: {len(p)} cell(s)")
         outcomes = train_program(p, deadline, console)
         for i, outcome in zip(index, outcomes, strict=True):
             out[i] = outcome

@@ -143,10 +143,7 @@ class Program:
 
     def template(self):
         """The shapes of one cell's state (what each cell's checkpoints hold); nothing is computed."""
-        if self.seeds == 1:
-            return jax.eval_shape(self.learner.init, jax.random.PRNGKey(0))
-        keys = jnp.stack([jax.random.PRNGKey(j) for j in range(self.seeds)])
-        return jax.eval_shape(jax.vmap(self.learner.init), keys)
+        return runs.template(self.learner, self.seeds)
 
     # compiled pieces
 

@@ -154,12 +154,10 @@ def _peak_memory() -> int | None:
     return stats.get("peak_bytes_in_use")
 
 
-def _finished(cell: Cell) -> bool:
+def _finished(cell: Cell, learner) -> bool:
+    """Whether the cell trained to its program's last step (its `train_eval.json` says so)."""
     path = runs.RunDir(cell.cfg.run_dir).train_eval
-    if not path.is_file():
-        return False
-    _, learner = runs.build(cell.cfg, check=False)
-    return json.loads(path.read_text()).get("env_steps") == learner.total_steps
+    return path.is_file() and json.loads(path.read_text()).get("env_steps") == learner.total_steps
 
 
 def _aggregate(rows: list[dict], paper: str | None, todo: list[Cell]) -> list[dict]:
@@ -241,22 +239,19 @@ def _seconds(record: dict | None, cells: list[str]) -> dict | None:
     return None
 
 
-def plan_lines(todo: list[Cell], previous: dict | None) -> list[str]:
-    """What a table will run: each program's cells, lanes, traced values and env steps, and the time of
-    each phase measured by the last run of the same program on this card (where there is one)."""
-    groups = program.plan([c.cfg for c in todo])
-    lines = [f"{len(todo)} cells in {len(groups)} program(s):"]
-    for n, index in enumerate(groups):
+def plan_lines(todo: list[Cell], built: list, previous: dict | None) -> list[str]:
+    """What the programs `built` (`driver.build` of `todo`'s configs) run: each one's cells, lanes,
+    traced values and env steps, and the time of each phase measured by the last run of the same
+    program on this card (where there is one)."""
+    lines = [f"{len(todo)} cells in {len(built)} program(s):"]
+    for n, (index, p) in enumerate(built):
         cells = [todo[i] for i in index]
-        first = cells[0].cfg
-        _, learner = runs.build(first, check=False)
-        lanes = len(cells) * first.run.seeds
-        traced = [f for f in program.traceable(first) if len({str(getattr(c.cfg.env, f)) for c in cells}) > 1]
+        first = p.cfgs[0]
         rows = ", ".join(dict.fromkeys(c.row for c in cells))
         lines.append(
-            f"  [{n + 1}] {first.algo_name} on {first.env_name}, rows {rows}: {len(cells)} cells x "
-            f"{first.run.seeds} seed(s) = {lanes} lanes, {lanes * learner.total_steps:,} env steps; "
-            f"traced: {', '.join(traced) or 'none'}"
+            f"  [{n + 1}] {first.algo_name} on {first.env_name}, rows {rows}: {len(p)} cells x "
+            f"{p.seeds} seed(s) = {p.lanes} lanes, {p.lanes * p.learner.total_steps:,} env steps; "
+            f"traced: {', '.join(p.varying) or 'none'}"
         )
         seconds = _seconds(previous, [str(c.cfg.run_dir) for c in cells])
         if seconds and all(v is not None for v in seconds.values()):
@@ -298,9 +293,9 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
     name = table_name if args.scale == "gpu" else f"{table_name}_{args.scale}"
     out = Path(args.out)
     previous = _previous(out / f"{name}.json")
+    built = driver.build([c.cfg for c in todo])  # every program's env and learner, once
     if args.plan:
-        print("\n".join([f"table {table_name} ({args.scale}): " + line for line in plan_lines(todo, previous)[:1]]))
-        print("\n".join(plan_lines(todo, previous)[1:]))
+        print(f"table {table_name} ({args.scale}): " + "\n".join(plan_lines(todo, built, previous)))
         return {"table": table_name, "scale": args.scale, "planned": True}
     _check_output(out / f"{name}.json", Path(args.runs) / table_name / args.scale, args.overwrite)
     out.mkdir(parents=True, exist_ok=True)
@@ -318,7 +313,8 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
         {"env": c.env, "algo": c.algo, "row": c.row, "seed": c.seed, "run_dir": str(c.cfg.run_dir), "status": "pending"}
         for c in todo
     ]
-    finished = [_finished(c) for c in todo]
+    learner_of = {i: p.learner for index, p in built for i in index}
+    finished = [_finished(c, learner_of[i]) for i, c in enumerate(todo)]
     for r, c, done in zip(rows, todo, finished, strict=True):
         if done and runs.RunDir(c.cfg.run_dir).evaluation.is_file():
             r["status"], r["evaluation"] = (
@@ -333,8 +329,9 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
         (out / f"{name}.md").write_text(_markdown(record))
 
     write()
-    lines = plan_lines(todo, previous)
-    console.print(f"table {table_name} ({args.scale}): " + "\n".join(lines), highlight=False)
+    console.print(
+        f"table {table_name} ({args.scale}): " + "\n".join(plan_lines(todo, built, previous)), highlight=False
+    )
     for i, c in enumerate(todo):  # trained by an earlier call that stopped before evaluating them
         if finished[i] and rows[i].get("evaluation") is None:
             rows[i]["status"] = "finished"
@@ -373,8 +370,17 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
 
     if train:
         deadline = time.time() + args.time_limit if args.time_limit else float("inf")
+        # a program whose cells all train again is the one built above; one split by an earlier call
+        # (some of its cells finished) is built anew for the rest
+        position = {i: k for k, i in enumerate(train)}
+        programs = []
+        for index, p in built:
+            left = [position[i] for i in index if i in position]
+            if left:
+                whole = len(left) == len(index)
+                programs.append((left, p if whole else program.Program([todo[train[k]].cfg for k in left])))
         try:
-            driver.train([todo[i].cfg for i in train], deadline, console, after)
+            driver.train([todo[i].cfg for i in train], deadline, console, after, programs)
         except cli.Interrupted as e:
             write()
             raise cli.Interrupted(f"{e}; the same command continues") from None
