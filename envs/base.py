@@ -73,9 +73,18 @@ class Task(Env):
     # choices in `choices` and is traced as the index of its value.
     traceable: tuple[str, ...] = ()
     choices: dict[str, tuple[str, ...]] = {}
+    # Config fields that fix array shapes a program's cells must share (`padded` sets them alike);
+    # cells that differ only in them and in traceable fields are grouped into one program.
+    shape_fields: tuple[str, ...] = ()
+
+    @classmethod
+    def padded(cls, configs: list) -> list:
+        """`configs` (of the cells of one program) with their `shape_fields` set to common values."""
+        return list(configs)
 
     def encode(self, name: str, value: Any) -> Any:
-        """`value` of the traceable field `name` as a number (a choice as its index)."""
+        """`value` of the traceable field `name` as data: a number (a choice as its index) or a
+        pytree of arrays (the Panda's scene)."""
         return self.choices[name].index(value) if name in self.choices else value
 
     def with_values(self, values: dict) -> "Task":
@@ -115,6 +124,11 @@ class Task(Env):
         raise NotImplementedError
 
     # -- optional, with defaults -----------------------------------------------------------------
+    @property
+    def episode_bound(self) -> int:
+        """The static number of steps an evaluation rolls (`episode_length` may be traced)."""
+        return self.episode_length
+
     @property
     def backend(self) -> str:
         return "mjx"
@@ -189,8 +203,12 @@ class Protocol(NamedTuple):
                   is the deterministic policy, `settings` the evaluate command's keys (seed, runs, ...),
                   `progress(stage, done, total)` a callback for long work (may be None).
     video_starts: (env, settings, k) -> a batched State of `k` episodes to render.
+    evaluate_lanes: optional, (env, policy, states, values, settings, progress) -> one `evaluate` dict
+                  per lane: the cells of one program at once, `policy(state, obs)` with `states` and
+                  the traced `values` stacked over the lanes (`mjxrl.evaluation.evaluate_runs`).
     """
 
     name: str
     evaluate: Any
     video_starts: Any
+    evaluate_lanes: Any = None

@@ -53,9 +53,9 @@ def run(
 
 
 def evaluate(env: Env, policy: Policy, key: jax.Array, num_episodes: int) -> dict[str, jax.Array]:
-    """`num_episodes` fresh episodes (reset from `key`) of at most `env.episode_length` steps; `run`'s final metrics."""
+    """`num_episodes` fresh episodes (reset from `key`) of at most `env.episode_bound` steps; `run`'s final metrics."""
     state = jax.vmap(env.reset)(jax.random.split(key, num_episodes))
-    return run(env, policy, state, jax.random.fold_in(key, 1), env.episode_length)[0]
+    return run(env, policy, state, jax.random.fold_in(key, 1), env.episode_bound)[0]
 
 
 def _generic_evaluate(env, act, settings, progress=None) -> dict:

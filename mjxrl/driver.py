@@ -176,7 +176,8 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
         else:
             differ = ", ".join(["seed", *program.varying])
             what = f"{len(cfgs)} cells{seeds} x {total:,} env steps (cells differ in {differ})"
-        console.print(f"[bold]{first.algo_name}[/] on [bold]{first.env_name}[/]: {what}", highlight=False)
+        envs = ", ".join(dict.fromkeys(c.env_name for c in cfgs))
+        console.print(f"[bold]{first.algo_name}[/] on [bold]{envs}[/]: {what}", highlight=False)
         display = Display(total, start, console)
         diverged = [False] * len(cfgs)
         train_time = compile_time = 0.0
@@ -309,7 +310,8 @@ def train(
             break
         if len(programs) > 1:
             first = p.cfgs[0]
-            console.print(f"[program {n + 1}/{len(programs)}] {first.algo_name} on {first.env_name}: {len(p)} cell(s)")
+            envs = ", ".join(dict.fromkeys(c.env_name for c in p.cfgs))
+            console.print(f"[program {n + 1}/{len(programs)}] {first.algo_name} on {envs}: {len(p)} cell(s)")
         outcomes = train_program(p, deadline, console)
         for i, outcome in zip(index, outcomes, strict=True):
             out[i] = outcome

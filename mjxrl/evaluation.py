@@ -17,9 +17,11 @@ import dataclasses
 import time
 from pathlib import Path
 
+import jax
+import jax.numpy as jnp
 from rich.console import Console
 
-from mjxrl import cli, runs, smoothness, video
+from mjxrl import cli, program, runs, smoothness, video
 from mjxrl.registry import ENVS
 from planners.sampling import PLANNERS, PlannerConfig
 
@@ -83,30 +85,74 @@ def describe(args: EvaluateArgs, env_name: str) -> str:
     return f"{work}, in batches of {args.batch}"
 
 
-def evaluate_run(args: EvaluateArgs, planner: PlannerConfig | None = None, progress=None) -> dict:
-    """The evaluation of the run in `args.run` by its env's protocol (and smoothness, where it applies)."""
+def evaluate_run(
+    args: EvaluateArgs, planner: PlannerConfig | None = None, progress=None, plans: Path | None = None
+) -> dict:
+    """The evaluation of the run in `args.run` by its env's protocol (and smoothness, where it applies).
+    `plans`: a directory where the planners' paths are kept and looked up (`smoothness.compare`)."""
     tick = time.perf_counter()
     run = runs.load(args.run, args.seed_index)
     entry = ENVS.get(run.cfg.env_name)
     settings = dataclasses.replace(args, seed=run.cfg.run.eval_seed if args.seed is None else args.seed)
     act = run.act()
-    result = {
+    result = _head(args.run, run, entry, settings) | entry.evaluation.evaluate(run.env, act, settings, progress)
+    return _finish(result, run, entry, settings, act, planner, progress, plans, tick)
+
+
+def evaluate_runs(
+    run_dirs: list[Path], args: EvaluateArgs, planner: PlannerConfig | None = None, progress=None, plans=None
+) -> list[dict]:
+    """`evaluate_run` of every run in `run_dirs` (`args.run` aside), the runs that trained as one program
+    (`mjxrl.program.plan`) evaluated as the lanes of one compiled call where their protocol can
+    (`Protocol.evaluate_lanes`): the same figures, one compilation and one pass for all of them."""
+    loaded = [runs.load(d, args.seed_index) for d in run_dirs]
+    out: list[dict | None] = [None] * len(loaded)
+    for index in program.plan([r.cfg for r in loaded]):
+        group = [loaded[i] for i in index]
+        entry = ENVS.get(group[0].cfg.env_name)
+        seeds = {r.cfg.run.eval_seed for r in group}
+        if len(group) == 1 or entry.evaluation.evaluate_lanes is None or (args.seed is None and len(seeds) > 1):
+            for i in index:
+                out[i] = evaluate_run(dataclasses.replace(args, run=run_dirs[i]), planner, progress, plans)
+            continue
+        tick = time.perf_counter()
+        env = group[0].env
+        settings = dataclasses.replace(args, seed=seeds.pop() if args.seed is None else args.seed)
+        varying = [f for f in env.traceable if len({repr(getattr(r.cfg.env, f)) for r in group}) > 1]
+        stack = lambda *xs: jnp.stack([jnp.asarray(x) for x in xs])  # noqa: E731
+        values = {f: jax.tree.map(stack, *[env.encode(f, getattr(r.cfg.env, f)) for r in group]) for f in varying}
+        states = jax.tree.map(stack, *[r.state for r in group])
+        lanes = entry.evaluation.evaluate_lanes(env, group[0].learner.policy, states, values, settings, progress)
+        share = (time.perf_counter() - tick) / len(group)
+        for i, run, figures in zip(index, group, lanes, strict=True):
+            result = _head(run_dirs[i], run, entry, settings) | figures
+            start = time.perf_counter() - share  # the lane's share of the evaluation, then its own smoothness
+            out[i] = _finish(result, run, entry, settings, run.act(), planner, progress, plans, start)
+    return out
+
+
+def _head(run_dir: Path, run, entry, settings) -> dict:
+    return {
         "protocol": entry.evaluation.name,
-        "run": str(args.run),
+        "run": str(run_dir),
         "env": run.cfg.env_name,
         "algo": run.cfg.algo_name,
         "env_steps": run.env_steps,
         "seed": settings.seed,
-        **entry.evaluation.evaluate(run.env, act, settings, progress),
     }
-    if args.planners and entry.problems is not None:
-        cfg = dataclasses.replace(planner or PlannerConfig(), distance_threshold=run.env.config.distance_threshold)
+
+
+def _finish(result: dict, run, entry, settings, act, planner, progress, plans, tick: float) -> dict:
+    """`result` with the smoothness (where it applies), the videos and the seconds since `tick`."""
+    env = run.env
+    if settings.planners and entry.problems is not None:
+        cfg = dataclasses.replace(planner or PlannerConfig(), distance_threshold=env.config.distance_threshold)
         result["smoothness"] = smoothness.compare(
-            run.env, entry.problems, result, args.planners, cfg, settings.seed, progress
+            env, entry.problems, result, settings.planners, cfg, settings.seed, progress, plans
         )
-    if args.video:
-        starts = entry.evaluation.video_starts(run.env, settings, args.video_episodes)
-        result["videos"] = _videos(run, act, starts, runs.RunDir(args.run).videos)
+    if settings.video:
+        starts = entry.evaluation.video_starts(env, settings, settings.video_episodes)
+        result["videos"] = _videos(run, act, starts, runs.RunDir(result["run"]).videos)
     result["seconds"] = round(time.perf_counter() - tick, 2)
     return result
 

@@ -2,10 +2,14 @@
 table's program.
 
 A cell is one run configuration with its run directory. `plan` groups the cells whose configurations
-differ only in their `seed` and in the env's traceable fields (`envs.base.Task.traceable`: for the
+differ only in their `seed`, in the env's traceable fields (`envs.base.Task.traceable`: for the
 Panda reach task max_speed, reward, boost, step_penalty, collision_reward, collision_ends,
-distance_threshold, target_range); every other difference (another env or scene, algorithm, network,
-budget, number of envs, seeds, devices) starts another program.
+distance_threshold, target_range, shaping, and the scene, the horizon max_steps and clearance_obs)
+and in the fields that only fix shapes (`Task.shape_fields`), under env names of one env class (the
+Panda's scene envs); every other difference (algorithm, network, budget, number of envs, seeds,
+devices) starts another program. A program sets its cells' shape fields alike (`Task.padded`: the
+Panda's scenes padded to common obstacle rows, observed slots and horizon), which every cell's
+`config.yaml` records, so a cell trained alone with it is the same run.
 
 A `Program` lays its cells' seeds side by side as lanes: a cell of `seeds=K` holds K lanes (its seeds
 seed, ..., seed + K - 1), any other cell one. With several lanes, the reset, the training chunk and the
@@ -15,6 +19,7 @@ mapped. `devices=N` lays the state on a mesh of N devices: whole lanes on each d
 their count, else each lane's batch axes (its envs, its replay buffer) split over them.
 """
 
+import dataclasses
 import json
 import time
 
@@ -36,13 +41,15 @@ def traceable(cfg: config.Config) -> tuple[str, ...]:
 
 
 def signature(cfg: config.Config) -> str:
-    """What the cells of one program share: the configuration less the seed, the run's name and the
-    env's traceable fields."""
+    """What the cells of one program share: the configuration less the seed, the run's name, the
+    env's traceable and shape fields, and the env's name where its class is another's (a scene env)."""
     d = cfg.to_dict()
     for k in _PER_CELL:
         d.pop(k, None)
-    for f in traceable(cfg):
+    factory = ENVS.get(cfg.env_name).factory
+    for f in (*traceable(cfg), *getattr(factory, "shape_fields", ())):
         d["env"].pop(f, None)
+    d["env"]["name"] = f"{factory.__module__}.{factory.__qualname__}"
     return json.dumps(d, sort_keys=True, default=str)
 
 
@@ -52,6 +59,15 @@ def plan(cfgs: list[config.Config]) -> list[list[int]]:
     for i, cfg in enumerate(cfgs):
         groups.setdefault(signature(cfg), []).append(i)
     return list(groups.values())
+
+
+def _padded(cfgs: list[config.Config]) -> list[config.Config]:
+    """`cfgs` with the env's shape fields set alike (`Task.padded`)."""
+    factory = ENVS.get(cfgs[0].env_name).factory
+    if not hasattr(factory, "padded") or len(cfgs) == 1:
+        return cfgs
+    envs = factory.padded([c.env for c in cfgs])
+    return [c if e == c.env else dataclasses.replace(c, env=e) for c, e in zip(cfgs, envs, strict=True)]
 
 
 def _hashable(v):
@@ -80,7 +96,7 @@ class Program:
     fields they share stay constants of the program)."""
 
     def __init__(self, cfgs: list[config.Config], env=None, learner=None):
-        self.cfgs = list(cfgs)
+        self.cfgs = _padded(list(cfgs))
         first = self.cfgs[0]
         if env is None:
             env, learner = runs.build(first, check=False)
@@ -90,9 +106,11 @@ class Program:
         self.lanes = len(self.cfgs) * self.seeds
         self.batched = self.lanes > 1
         self.varying = [f for f in env.traceable if len({_hashable(getattr(c.env, f)) for c in self.cfgs}) > 1]
-        per_cell = {f: np.asarray([env.encode(f, getattr(c.env, f)) for c in self.cfgs]) for f in self.varying}
+        stack = lambda *xs: np.stack([np.asarray(x) for x in xs])  # noqa: E731
+        encoded = {f: [env.encode(f, getattr(c.env, f)) for c in self.cfgs] for f in self.varying}
+        per_cell = {f: jax.tree.map(stack, *v) for f, v in encoded.items()}
         self.mesh = _mesh(first, learner, self.lanes)
-        self.values = self.place({f: jnp.asarray(np.repeat(v, self.seeds, axis=0)) for f, v in per_cell.items()})
+        self.values = self.place(jax.tree.map(lambda v: jnp.asarray(np.repeat(v, self.seeds, axis=0)), per_cell))
         self._train: dict[int, object] = {}
 
     def __len__(self) -> int:
@@ -100,10 +118,10 @@ class Program:
 
     def check(self) -> None:
         """Refuse (one line) a cell whose problems cannot be drawn (`Task.check_satisfiable`)."""
-        cells = self.cfgs if self.varying else self.cfgs[:1]
-        for c in cells:
+        for i, c in enumerate(self.cfgs if self.varying else self.cfgs[:1]):
+            values = jax.tree.map(lambda x, i=i: x[i * self.seeds], self.values) if self.batched else {}
             try:
-                (ENVS.get(c.env_name).factory(c.env) if self.varying else self.env).check_satisfiable()
+                self.env_of(values).check_satisfiable()
             except ValueError as e:
                 where = f"{c.run_dir}: " if len(self.cfgs) > 1 else ""
                 raise UsageError(f"{where}env={c.env_name}: {e}") from None

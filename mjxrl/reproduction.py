@@ -128,6 +128,12 @@ def cells(table: dict, name: str, scale: str, root: Path, only: tuple[str, ...] 
     s = table["scales"][scale]
     envs, algos, seeds = s.get("envs", table["envs"]), s.get("algos", table["algos"]), s.get("seeds", table["seeds"])
     rows = s.get("rows", table["rows"])
+    if isinstance(rows, list):  # a scale that names some of the table's rows
+        missing = [r for r in rows if r not in table["rows"]]
+        if missing:
+            known = ", ".join(table["rows"])
+            raise UsageError(f"table {name}, scale {scale}: no row {missing[0]!r}; its rows: {known}")
+        rows = {r: table["rows"][r] for r in rows}
     unknown = [r for r in only if r not in rows]
     if unknown:
         raise UsageError(f"table {name} ({scale}) has no row {unknown[0]!r}; its rows: {', '.join(rows)}")
@@ -213,13 +219,16 @@ def _curves(record: dict, path: Path) -> None:
         curves.seed_bands(groups, path, "success_rate")
 
 
-def _evaluate(cell: Cell, row: dict, planners: tuple, settings: dict) -> None:
-    e_args = evaluation.EvaluateArgs(run=cell.cfg.run_dir, planners=planners, **settings)
-    result = evaluation.evaluate_run(e_args)
-    report.write_evaluation(cell.cfg.run_dir, result)
-    row["evaluation"] = _brief(result)
-    if row["status"] != "diverged":
-        row["status"] = "evaluated"
+def _evaluate(cells: list[Cell], rows: list[dict], planners: tuple, settings: dict, plans: Path) -> None:
+    """Evaluate `cells` (those of one program: one compiled call for all, `evaluation.evaluate_runs`),
+    the planners' paths kept in `plans` for every other cell and a continued table."""
+    e_args = evaluation.EvaluateArgs(run=Path("."), planners=planners, **settings)
+    results = evaluation.evaluate_runs([c.cfg.run_dir for c in cells], e_args, plans=plans)
+    for cell, row, result in zip(cells, rows, results, strict=True):
+        report.write_evaluation(cell.cfg.run_dir, result)
+        row["evaluation"] = _brief(result)
+        if row["status"] != "diverged":
+            row["status"] = "evaluated"
 
 
 def _previous(path: Path) -> dict | None:
@@ -235,7 +244,8 @@ def _seconds(record: dict | None, cells: list[str]) -> dict | None:
     """The phases' seconds of the program of exactly these cells in an earlier record of this table."""
     for g in (record or {}).get("groups", []):
         if sorted(g.get("cells", [])) == sorted(cells) and not g.get("stopped"):
-            return {k: g.get(f"{k}_seconds") for k in ("setup", "compile", "train", "evaluation")}
+            phases = ("setup", "compile", "train", "evaluation", "protocol")  # protocol: the table's evaluation
+            return {k: g[f"{k}_seconds"] for k in phases if g.get(f"{k}_seconds") is not None}
     return None
 
 
@@ -248,13 +258,14 @@ def plan_lines(todo: list[Cell], built: list, previous: dict | None) -> list[str
         cells = [todo[i] for i in index]
         first = p.cfgs[0]
         rows = ", ".join(dict.fromkeys(c.row for c in cells))
+        envs = ", ".join(dict.fromkeys(c.env for c in cells))
         lines.append(
-            f"  [{n + 1}] {first.algo_name} on {first.env_name}, rows {rows}: {len(p)} cells x "
+            f"  [{n + 1}] {first.algo_name} on {envs}, rows {rows}: {len(p)} cells x "
             f"{p.seeds} seed(s) = {p.lanes} lanes, {p.lanes * p.learner.total_steps:,} env steps; "
             f"traced: {', '.join(p.varying) or 'none'}"
         )
         seconds = _seconds(previous, [str(c.cfg.run_dir) for c in cells])
-        if seconds and all(v is not None for v in seconds.values()):
+        if seconds:
             phases = ", ".join(f"{k} {v:.0f} s" for k, v in seconds.items())
             lines.append(f"      last run on this card: {phases} ({sum(seconds.values()):.0f} s)")
         else:
@@ -332,11 +343,14 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
     console.print(
         f"table {table_name} ({args.scale}): " + "\n".join(plan_lines(todo, built, previous)), highlight=False
     )
-    for i, c in enumerate(todo):  # trained by an earlier call that stopped before evaluating them
-        if finished[i] and rows[i].get("evaluation") is None:
-            rows[i]["status"] = "finished"
-            _evaluate(c, rows[i], planners, settings)
-            write()
+    plans = Path(args.runs) / table_name / args.scale / "plans"
+    late = [i for i in range(len(todo)) if finished[i] and rows[i].get("evaluation") is None]
+    for index in program.plan([todo[i].cfg for i in late]) if late else []:
+        # trained by an earlier call that stopped before evaluating them
+        for k in index:
+            rows[late[k]]["status"] = "finished"
+        _evaluate([todo[late[k]] for k in index], [rows[late[k]] for k in index], planners, settings, plans)
+        write()
     train = [i for i in range(len(todo)) if not finished[i]]
     for i in train:  # a cell stopped before its first checkpoint has nothing to continue from
         where = runs.RunDir(todo[i].cfg.run_dir)
@@ -363,9 +377,10 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
             rows[i]["status"] = o["status"]
         write()
         if all(o["status"] != "stopped" for o in outcomes):
-            for i in cells_of:
-                _evaluate(todo[i], rows[i], planners, settings)
-                write()
+            tick_eval = time.perf_counter()
+            _evaluate([todo[i] for i in cells_of], [rows[i] for i in cells_of], planners, settings, plans)
+            record["groups"][-1]["protocol_seconds"] = round(time.perf_counter() - tick_eval, 2)
+            write()
         tick[0] = time.perf_counter()
 
     if train:
@@ -378,7 +393,8 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
             left = [position[i] for i in index if i in position]
             if left:
                 whole = len(left) == len(index)
-                programs.append((left, p if whole else program.Program([todo[train[k]].cfg for k in left])))
+                cfgs = {i: c for i, c in zip(index, p.cfgs, strict=True)}  # padded as the whole program pads them
+                programs.append((left, p if whole else program.Program([cfgs[train[k]] for k in left])))
         try:
             driver.train([todo[i].cfg for i in train], deadline, console, after, programs)
         except cli.Interrupted as e:

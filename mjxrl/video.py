@@ -87,7 +87,7 @@ def write_gif(
 
 def record(env, act, states):
     """Run the batched `states` to their ends: (qpos per step [B][T_i + 1], final metrics [B] as floats)."""
-    length = env.episode_length
+    length = env.episode_bound
 
     def run(states):
         def trace(s):

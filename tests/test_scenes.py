@@ -1,5 +1,7 @@
 """Obstacle scenes: YAML parsing, sampling, and the collision rule inside the reach env."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -140,3 +142,45 @@ def test_train_refuses_an_unsatisfiable_scene_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "env=panda: scene" in err[0] and "is unsatisfiable" in err[0], err
     assert not (tmp_path / "run").exists()
+
+
+def test_scenes_are_lanes_of_one_padded_env_and_padding_changes_no_draw():
+    """Four scene envs as the lanes of one program (`PandaReach.padded`, the scene, horizon and
+    clearance traced): a lane steps as its padded config alone does, and a lane draws (obstacles,
+    target, start) what its own unpadded env draws."""
+    names = ["panda", "panda_cuboid", "panda_poles", "panda_wall"]
+    own = [scene_config(n)() if n != "panda" else ReachConfig() for n in names]
+    own[1] = dataclasses.replace(own[1], clearance_obs=True)
+    padded = PandaReach.padded(own)
+    assert {(c.pad_boxes, c.pad_variables, c.pad_steps, c.pad_clearance) for c in padded} == {(2, 4, 100, True)}
+    shared = PandaReach(padded[0])
+    assert shared.episode_bound == 100 and shared.observation_size == 30 + 4 + 9
+    key = jax.random.PRNGKey(3)
+    actions = jax.random.uniform(jax.random.PRNGKey(4), (3, 7), minval=-1.0, maxval=1.0)
+
+    def roll(env, values=None):
+        lane = (lambda v: env.with_values(v)) if values is not None else (lambda v: env)
+        reset, step = jax.jit(lambda v, k: lane(v).reset(k)), jax.jit(lambda v, s, a: lane(v).step(s, a))
+        out = [reset(values, key)]
+        for a in actions:
+            out.append(step(values, out[-1], a))
+        return out
+
+    lanes = {}
+    for name, cfg in zip(names, padded, strict=True):
+        lanes[name] = roll(shared, {f: shared.encode(f, getattr(cfg, f)) for f in PandaReach.traceable})
+    alone = roll(PandaReach(padded[3]))  # the wall's lane alone, with its padded config
+    for a, b in zip(lanes["panda_wall"], alone, strict=True):
+        np.testing.assert_allclose(np.asarray(a.obs), np.asarray(b.obs), rtol=1e-6, atol=1e-6)
+        assert float(a.reward) == pytest.approx(float(b.reward), abs=1e-6) and float(a.done) == float(b.done)
+    for name, cfg in list(zip(names, own, strict=True))[2:]:  # sampled obstacles; a target region
+        env = PandaReach(cfg)
+        first, v = lanes[name][0], env.scene.num_variables
+        unpadded = jax.jit(env.reset)(key)
+        np.testing.assert_array_equal(np.asarray(unpadded.obs)[: 30 + v], np.asarray(first.obs)[: 30 + v], name)
+        assert np.all(np.asarray(first.obs)[30 + v : 34] == 0.0), "padding slots are zeros"
+        real = collision.Obstacles.real(np.asarray(first.info["obstacles"].boxes))
+        np.testing.assert_array_equal(real, np.asarray(unpadded.info["obstacles"].boxes), name)
+    clear = np.asarray(lanes["panda_cuboid"][1].obs)[34:]
+    assert np.all(clear > 0) and np.all(np.asarray(lanes["panda"][1].obs)[34:] == 0.0), "the switch reached the slot"
+    assert [int(s.done) for s in lanes["panda"]] == [0, 0, 0, 0]

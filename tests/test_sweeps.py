@@ -8,6 +8,7 @@ import json
 import pytest
 import yaml
 
+from envs.panda.reach import PandaReach
 from mjxrl import config, program, train
 from tests.conftest import TINY_PANDA
 
@@ -28,13 +29,20 @@ def test_plan_groups_by_everything_but_seed_and_traceable_keys(tmp_path):
         cfg("seed=1", "env.collision_reward=-1000"),
         cfg("env.reward=orient", "env.max_speed=1.0"),
         cfg("algo=td3"),  # another algorithm
-        cfg("env.max_steps=20"),  # a shape (the episode's length)
-        cfg("env=panda_cuboid"),  # another scene
-        cfg("env.clearance_obs=true"),  # another observation size
+        cfg("env.max_steps=20"),  # another horizon: traced, the episode bound padded
+        cfg("env=panda_cuboid"),  # another scene env: the scene traced, its obstacle rows padded
+        cfg("env.clearance_obs=true"),  # the clearance slot: padded, switched on in this lane
         cfg("seeds=2"),  # a multi-seed run trains alone
         cfg("seed=7", "env.boost=5"),
+        cfg("env.target_tries=64"),  # a shape no program pads
     ]
-    assert program.plan(cfgs) == [[0, 1, 2, 8], [3], [4], [5], [6], [7]]
+    groups = program.plan(cfgs)
+    assert groups == [[0, 1, 2, 4, 5, 6, 8], [3], [7], [9]]
+    padded = PandaReach.padded([cfgs[i].env for i in groups[0]])
+    pads = {(c.pad_boxes, c.pad_spheres, c.pad_capsules, c.pad_variables, c.pad_steps, c.pad_clearance) for c in padded}
+    assert pads == {(1, 0, 0, 0, 100, True)}  # the cuboid's box, panda_cuboid's 100 steps, one clearance slot
+    assert [c.scene for c in padded] == ["none"] * 4 + ["cuboid", "none", "none"]  # the lanes keep their values
+    assert PandaReach.padded([cfgs[0].env, cfgs[1].env]) == [cfgs[0].env, cfgs[1].env]  # same shapes: untouched
 
 
 def test_a_bad_key_in_any_cell_fails_before_anything_runs(tmp_path, capsys):
@@ -55,6 +63,7 @@ seeds: [0]
 rows:
   ours: []
   other: [env.max_speed=0.3, env.reward=cartes]
+planners: [rrt]
 scales:
   smoke:
     train: [{train}]
@@ -75,11 +84,15 @@ def _same_evaluation(a: dict, b: dict) -> None:
 
 
 @pytest.mark.slow
-def test_a_table_in_one_program_stops_continues_and_ends_as_its_cells_alone(tiny_panda_run, tmp_path, capsys):
+def test_a_table_in_one_program_stops_continues_and_ends_as_its_cells_alone(
+    tiny_panda_run, tmp_path, capsys, monkeypatch
+):
     """Two cells (max_speed and reward traced) in one program, stopped by time_limit after the first
     chunk, continued by the same command: the cell with the defaults ends as tiny_panda_run (the same
-    config, trained alone by `driver.train`) ends."""
-    from mjxrl import reproduction
+    config, trained alone by `driver.train`) ends. Both cells are evaluated as lanes of one call, with
+    the figures each gets evaluated alone; the planners' paths are solved once per configuration set
+    and read back."""
+    from mjxrl import evaluation, reproduction, smoothness
 
     train = ", ".join([*TINY_PANDA[2:], "checkpoint_every=1"])
     path = tmp_path / "tiny.yaml"
@@ -123,6 +136,25 @@ def test_a_table_in_one_program_stops_continues_and_ends_as_its_cells_alone(tiny
     assert (tmp_path / "out" / "tiny_smoke_curves.png").stat().st_size > 10_000
     again = reproduction.reproduce(reproduction.ReproduceArgs(**args))  # nothing left to do: read back
     assert again["rows"] == record["rows"]
+    plans = tmp_path / "runs" / "tiny" / "smoke" / "plans"
+    assert len(list(plans.glob("rrt_*.npz"))) == 2, "two speeds, two sets of start configurations, each solved once"
+
+    def no_planning(*_):
+        raise AssertionError("a solved batch was planned again")
+
+    monkeypatch.setattr(smoothness, "solve", no_planning)
+    for cell in (ours, other):
+        settings = dict(n_configs=2, repeats=2, safety_configs=2, batch=8, planners=("rrt",))
+        alone = evaluation.evaluate_run(evaluation.EvaluateArgs(run=cell, **settings), plans=plans)
+        lane = json.loads((cell / "evaluation.json").read_text())
+        for k in ("rho_find", "rho_collide", "configs_found", "mean_jd_success", "mean_cd_success", "reward"):
+            assert lane[k] == (
+                alone[k] if alone[k] is None or isinstance(alone[k], str) else pytest.approx(alone[k])
+            ), k
+        assert lane["per_config"] == pytest.approx(alone["per_config"], nan_ok=True)
+        same = ("planners", "configs_compared", "planner_success", "rho_joint", "rho_cartesian")
+        assert {k: lane["smoothness"][k] for k in same} == {k: alone["smoothness"][k] for k in same}
+        assert lane["smoothness"]["planner_median_jd"] == alone["smoothness"]["planner_median_jd"]
 
 
 def test_reproduce_refuses_bad_input_in_one_line(tmp_path, capsys):
@@ -152,13 +184,27 @@ def test_reproduce_refuses_bad_input_in_one_line(tmp_path, capsys):
 
 
 def test_the_shipped_tables_load_and_group_as_their_comments_say(tmp_path):
+    """(cells, programs) of every shipped table at every scale: a change that splits a program shows."""
     from mjxrl import reproduction
 
-    expected = {"safety": (72, 24), "smoothness": (144, 4), "primitives": (9, 3), "primitives_noise": (12, 4)}
-    for name, (n_cells, n_programs) in expected.items():
+    expected = {
+        ("safety", "gpu"): (72, 4),  # one program per algorithm and row: six scenes x three seeds its lanes
+        ("safety", "cpu"): (6, 1),
+        ("safety", "smoke"): (8, 2),
+        ("smoothness", "gpu"): (144, 4),  # one per algorithm
+        ("smoothness", "cpu"): (4, 1),
+        ("smoothness", "smoke"): (2, 1),
+        ("primitives", "gpu"): (9, 3),
+        ("primitives", "cpu"): (1, 1),
+        ("primitives", "smoke"): (3, 3),
+        ("primitives_noise", "gpu"): (12, 4),
+        ("primitives_noise", "smoke"): (4, 4),
+    }
+    for (name, scale), (n_cells, n_programs) in expected.items():
         table = reproduction.load_table(name)
-        cs = reproduction.cells(table, name, "gpu", tmp_path)
-        assert (len(cs), len(program.plan([c.cfg for c in cs]))) == (n_cells, n_programs), name
+        assert set(table["scales"]) == {s for n, s in expected if n == name}, name
+        cs = reproduction.cells(table, name, scale, tmp_path)
+        assert (len(cs), len(program.plan([c.cfg for c in cs]))) == (n_cells, n_programs), (name, scale)
     prim = reproduction.cells(reproduction.load_table("primitives"), "primitives", "gpu", tmp_path)
     one = reproduction.cells(reproduction.load_table("primitives"), "primitives", "gpu", tmp_path, ("payload",))
     assert [(c.row, c.seed) for c in one] == [("payload", 0), ("payload", 1), ("payload", 2)]

@@ -2,7 +2,8 @@
 # configurations x runs and rho_collide over configurations, per scene and algorithm.
 #   python -m mjxrl.reproduce table=safety [scale=gpu|cpu|smoke] [time_limit=SECONDS]
 # Cells: every env x algo x row x seed. Each row is a set of overrides named in the table; cells that
-# differ only in seed and the env's traceable keys train as one program (mjxrl.program).
+# differ only in seed and the env's traceable keys (the scene among them) train as one program
+# (mjxrl.program): at the gpu scale one per algorithm and row (the rows' networks differ).
 paper: safety                     # the figures beside ours (mjxrl.papers.THESIS_SAFETY)
 envs: [panda, panda_cuboid, panda_pole, panda_wall, panda_stick, panda_poles]
 algos: [sac, td3]
@@ -15,11 +16,11 @@ scales:
     train: [algo.num_envs=128, algo.total_steps=1000000, algo.buffer_size=500000, algo.batch_size=1024,
             algo.grad_updates_per_step=4, algo.num_chunks=10, eval_episodes=256]
     evaluate: {n_configs: 500, repeats: 10, safety_configs: 1000, batch: 5000}
-  cpu:                            # about 40 minutes on two cores: SAC, both rows, one seed
+  cpu:                            # about an hour on two cores: every scene, SAC, our row, one seed: one program
     train: [algo.num_envs=16, algo.total_steps=150000, algo.num_chunks=5, eval_episodes=64]
     evaluate: {n_configs: 100, repeats: 4, safety_configs: 200, batch: 1000}
-    envs: [panda, panda_cuboid]
     algos: [sac]
+    rows: [ours]
     seeds: [0]
   smoke:
     train: [algo.num_envs=4, algo.total_steps=200, algo.num_chunks=2, algo.learning_starts=0,

@@ -64,7 +64,17 @@ class ReachConfig:
     collision_ends: bool = True  # a collision ends the episode
     self_collision: bool = True  # collisions of the arm with itself count too
     clearance_obs: bool = False  # observe each link's distance to the nearest obstacle (9 values)
-    target_tries: int = 64  # candidate targets per reset; the first reachable collision-free one is used
+    target_tries: int = 256  # candidate targets per reset in a scene's target region; the first free one is used
+    # Array shapes shared by the cells of one program (`PandaReach.padded` sets them where the cells'
+    # scenes, horizons or observations differ, so that they are lanes of it; 0: this config's own):
+    # obstacle rows per kind, observed scene parameters, the episode bound, and the clearance slot of the
+    # observation (zeros while clearance_obs is off). A cell trained alone with its values is the same run.
+    pad_boxes: int = 0
+    pad_spheres: int = 0
+    pad_capsules: int = 0
+    pad_variables: int = 0
+    pad_steps: int = 0
+    pad_clearance: bool = False
 
     def __post_init__(self):
         _check(0.0 < self.max_speed <= 1.0, "env.max_speed must be in (0, 1]", self.max_speed)
@@ -77,7 +87,24 @@ class ReachConfig:
         _check(self.target_range >= 0, "env.target_range must be >= 0", self.target_range)
         _check(self.sim_dt > 0, "env.sim_dt must be > 0", self.sim_dt)
         _check(self.target_tries >= 1, "env.target_tries must be >= 1", self.target_tries)
-        scenes.load(self.scene)  # raises one clear line for a bad scene
+        scene = scenes.load(self.scene)  # raises one clear line for a bad scene
+        for name in PADS[:5]:
+            _check(getattr(self, name) >= 0, f"env.{name} must be >= 0", getattr(self, name))
+        pads = (self.pad_boxes, self.pad_spheres, self.pad_capsules)
+        if any(pads):
+            _check(
+                all(p >= c for p, c in zip(pads, scene.counts(), strict=True)),
+                f"env.pad_boxes/spheres/capsules must be at least scene {scene.name}'s obstacle rows {scene.counts()}",
+                pads,
+            )
+        if self.pad_variables:
+            _check(
+                self.pad_variables >= scene.num_variables,
+                f"env.pad_variables must be at least scene {scene.name}'s {scene.num_variables} observed parameters",
+                self.pad_variables,
+            )
+        if self.pad_steps:
+            _check(self.pad_steps >= self.max_steps, "env.pad_steps must be at least env.max_steps", self.pad_steps)
         ratio = self.ctrl_dt / self.sim_dt
         _check(
             ratio >= 1 and abs(ratio - round(ratio)) < 1e-6,
@@ -87,14 +114,17 @@ class ReachConfig:
 
 
 # The obstacle scenes as envs of their own: env=panda_<scene>. Longer episodes (ways round an obstacle
-# are longer); the wall's targets lie in a small region behind it, so more candidates are drawn.
+# are longer); the wall's targets lie behind it, further from home.
 SCENE_ENVS = {
     "panda_cuboid": {"scene": "cuboid", "max_steps": 100},
     "panda_pole": {"scene": "pole", "max_steps": 100},
-    "panda_wall": {"scene": "wall", "max_steps": 100, "target_range": 0.7, "target_tries": 256},
+    "panda_wall": {"scene": "wall", "max_steps": 100, "target_range": 0.7},
     "panda_stick": {"scene": "stick", "max_steps": 100},
     "panda_poles": {"scene": "poles", "max_steps": 100},
 }
+
+
+PADS = ("pad_boxes", "pad_spheres", "pad_capsules", "pad_variables", "pad_steps", "pad_clearance")
 
 
 def scene_config(env_name: str) -> type:
@@ -122,8 +152,14 @@ class PandaReach(Task):
 
     Observation [30 + V (+ 9)]: target t (3, m), joint angles (7, rad), joint velocities over their
     limits (7), gripper position g (3, m), t - g (3, m), previous action (7), then the scene's V
-    sampled obstacle parameters and, with `clearance_obs`, each link's distance to the nearest
-    obstacle (m, clipped to 1). Action [7] in [-1, 1].
+    sampled obstacle parameters (zeros in `pad_variables`' extra slots) and, with `clearance_obs` (or
+    the slot of `pad_clearance`, zeros while it is off), each link's distance to the nearest obstacle
+    (m, clipped to 1). Action [7] in [-1, 1].
+
+    Scenes are data: the scene is traced as its `scenes.SceneArrays` (obstacle bounds padded to the
+    `pad_*` rows, observed slots, target region), the horizon `max_steps` and `clearance_obs` too, so
+    the cells of a table that differ in scene, horizon or clearance observation are lanes of one
+    program (`padded` gives them common shapes).
     `state.metrics` holds the running episode values (success, JD, CD, OC, distance, collisions =
     steps in collision, and the return and steps of `Task`); on a step with `done` they are the
     finished episode's values.
@@ -140,17 +176,71 @@ class PandaReach(Task):
         "collision_ends",
         "target_range",
         "shaping",
+        "scene",
+        "max_steps",
+        "clearance_obs",
     )
     choices = {"reward": REWARDS}
+    shape_fields = PADS
 
     WALK_TRIES = 1  # candidate start walks per reset; the first collision-free one is used
     COLLISION_TRIES = 4  # candidate targets per reset checked for collisions
 
     def __init__(self, config: ReachConfig = ReachConfig()):
         self.config = config
-        self.scene = scenes.load(config.scene)
+        self.scene = scenes.load(config.scene)  # this config's own scene; its shapes unless padded
+        pads = (config.pad_boxes, config.pad_spheres, config.pad_capsules)
+        self._counts = tuple(max(p, c) for p, c in zip(pads, self.scene.counts(), strict=True))
+        self._variables = max(config.pad_variables, self.scene.num_variables)
+        self._clearance_slot = bool(config.pad_clearance or config.clearance_obs)
+        self._bound = max(config.pad_steps, config.max_steps)
+        padded = any(getattr(config, f) for f in PADS)
+        # candidate targets of a draw: a padded env draws as many as a scene with a region would, so
+        # that any scene can be its lane (the first candidates are the same whatever their number)
+        self._tries = min(self.COLLISION_TRIES, config.target_tries)
+        self._draws = config.target_tries if padded or self.scene.target_low is not None else self._tries
+        self._arrays: dict[str, scenes.SceneArrays] = {}
         self.setup_mjx(load_model(config.sim_dt), config.sim_dt, config.ctrl_dt, self._servo_physics)
         self._draw_from = jax.jit(self._draw_with)  # the same for a draw of `sample_problem`
+        self._draws_ok = jax.jit(jax.vmap(lambda k, p: self._draw_with(k, p)[1], in_axes=(0, None)))
+
+    @classmethod
+    def padded(cls, configs: list) -> list:
+        """`configs` of cells of one program with common shapes: where their scenes' obstacle rows,
+        observed parameters, target regions, horizons or clearance slots differ, every `pad_*` field
+        set to the largest of them (unchanged where they agree)."""
+        shapes = []
+        for c in configs:
+            scene = scenes.load(c.scene)
+            counts = (max(c.pad_boxes, scene.counts()[0]), max(c.pad_spheres, scene.counts()[1]))
+            counts += (max(c.pad_capsules, scene.counts()[2]),)
+            region = scene.target_low is not None or any(getattr(c, f) for f in PADS)
+            shapes.append(
+                (
+                    *counts,
+                    max(c.pad_variables, scene.num_variables),
+                    max(c.pad_steps, c.max_steps),
+                    bool(c.pad_clearance or c.clearance_obs),
+                    region,
+                )
+            )
+        if len(set(shapes)) == 1:
+            return list(configs)
+        top = [max(s[i] for s in shapes) for i in range(len(PADS))]
+        return [dataclasses.replace(c, **dict(zip(PADS, (*top[:5], bool(top[5])), strict=True))) for c in configs]
+
+    def encode(self, name: str, value: Any) -> Any:
+        """A traceable field's value as data: a scene as its `SceneArrays` in this env's shapes."""
+        if name == "scene":
+            if value not in self._arrays:
+                self._arrays[value] = scenes.load(value).arrays(self._counts, self._variables)
+            return self._arrays[value]
+        return super().encode(name, value)
+
+    @property
+    def shapes(self) -> tuple:
+        """What fixes this env's array shapes beyond its config's non-traceable fields."""
+        return (self._counts, self._variables, self._clearance_slot, self._bound, self._draws)
 
     @property
     def _speed(self) -> jax.Array:
@@ -158,7 +248,7 @@ class PandaReach(Task):
 
     @property
     def observation_size(self) -> int:
-        return 30 + self.scene.num_variables + (collision.NUM_FRAMES if self.config.clearance_obs else 0)
+        return 30 + self._variables + (collision.NUM_FRAMES if self._clearance_slot else 0)
 
     @property
     def action_size(self) -> int:
@@ -189,7 +279,11 @@ class PandaReach(Task):
 
     @property
     def episode_length(self) -> int:
-        return self.config.max_steps
+        return self.config.max_steps  # traced in a program of several horizons
+
+    @property
+    def episode_bound(self) -> int:
+        return self._bound
 
     @property
     def dt(self) -> float:
@@ -222,20 +316,28 @@ class PandaReach(Task):
 
     def _draw(self, key: jax.Array) -> tuple[dict, jax.Array]:
         """One draw of `sample_problem`: (configuration, whether it satisfies the scene)."""
-        return self._draw_from(key, jnp.asarray(self.config.target_range, jnp.float32))
+        return self._draw_from(key, self._draw_values())
 
-    def _draw_with(self, key: jax.Array, target_range: jax.Array) -> tuple[dict, jax.Array]:
-        cfg = self.config
+    def _draw_values(self) -> dict:
+        """The traceable values a draw reads (arguments of the jitted draw, never read inside it)."""
+        scene = self.config.scene
+        scene = self.encode("scene", scene) if isinstance(scene, str) else scene
+        return {"target_range": jnp.asarray(self.config.target_range, jnp.float32), "scene": scene}
+
+    def _draw_with(self, key: jax.Array, values: dict) -> tuple[dict, jax.Array]:
+        cfg, scene = self.config, values["scene"]
         key_obstacles, key_target = jax.random.split(key)
-        obstacles, variables = self.scene.sample(key_obstacles)
-        tries = min(self.COLLISION_TRIES, cfg.target_tries)
-        draws = cfg.target_tries if self.scene.target_low is not None else tries
-        offsets = jax.random.uniform(key_target, (draws, 7), minval=-1.0, maxval=1.0)
-        q_goal = jnp.clip(panda.HOME + offsets * target_range, panda.Q_MIN, panda.Q_MAX).astype(jnp.float32)
+        obstacles, variables = scenes.sample_arrays(scene, key_obstacles)
+        tries, draws = self._tries, self._draws
+        # candidate j from its own key: the first candidates are the same however many are drawn
+        uniform = lambda j: jax.random.uniform(jax.random.fold_in(key_target, j), (7,), minval=-1.0, maxval=1.0)  # noqa: E731
+        offsets = jax.vmap(uniform)(jnp.arange(draws))
+        q_goal = jnp.clip(panda.HOME + offsets * values["target_range"], panda.Q_MIN, panda.Q_MAX).astype(jnp.float32)
         targets = jax.vmap(lambda q: panda.gripper_pose(q).pos)(q_goal)
-        inside = jnp.ones(draws, bool)
-        if self.scene.target_low is not None:
-            inside = jnp.all((targets >= self.scene.target_low) & (targets <= self.scene.target_high), axis=-1)
+        low, high = jnp.asarray(scene.target_low), jnp.asarray(scene.target_high)
+        inside = jnp.all((targets >= low) & (targets <= high), axis=-1)  # no region: bounds of +-inf
+        # a scene with a region draws target_tries candidates, one without only the first `tries`
+        inside &= jnp.arange(draws) < jnp.where(scene.region, cfg.target_tries, tries)
         # the first `tries` candidates inside the region (padded with the last candidate)
         (first,) = jnp.nonzero(inside, size=tries, fill_value=draws - 1)
         ok = inside[first] & jax.vmap(lambda q: self._clearance(q, obstacles) >= 0.0)(q_goal[first])
@@ -250,12 +352,14 @@ class PandaReach(Task):
         """The fraction of single draws that satisfy the scene; a ValueError (one line) when none of
         `SATISFIABLE_DRAWS` does, since `sample_problem` would then draw forever."""
         keys = jax.random.split(jax.random.PRNGKey(0), self.SATISFIABLE_DRAWS)
-        fraction = float(jnp.mean(jax.jit(jax.vmap(lambda k: self._draw(k)[1]))(keys)))
+        values = self._draw_values()
+        fraction = float(jnp.mean(self._draws_ok(keys, values)))
         if fraction == 0.0:
             cfg = self.config
-            region = "" if self.scene.target_low is None else " inside its target region"
+            region = " inside its target region" if bool(values["scene"].region) else ""
+            name = repr(cfg.scene) if isinstance(cfg.scene, str) else "of this cell"
             raise ValueError(
-                f"scene {cfg.scene!r} is unsatisfiable: none of {self.SATISFIABLE_DRAWS} draws of "
+                f"scene {name} is unsatisfiable: none of {self.SATISFIABLE_DRAWS} draws of "
                 f"{cfg.target_tries} candidate targets (env.target_range={cfg.target_range}) put a collision-free "
                 f"gripper{region} with home collision-free; widen env.target_range or the region, or move the obstacles"
             )
@@ -359,8 +463,13 @@ class PandaReach(Task):
         target, gripper = info["target"], info["gripper_pos"]
         parts = [target, data.qpos, data.qvel / panda.VEL_LIMIT, gripper, target - gripper, info["prev_action"]]
         parts.append(info["scene_obs"])
-        if self.config.clearance_obs:
-            parts.append(jnp.minimum(collision.frame_clearances(data.qpos, info["obstacles"]), 1.0))
+        if self._clearance_slot:
+            on = self.config.clearance_obs  # a bool, or traced in a program of rows with and without it
+            if on is False:
+                parts.append(jnp.zeros(collision.NUM_FRAMES))
+            else:
+                clearances = jnp.minimum(collision.frame_clearances(data.qpos, info["obstacles"]), 1.0)
+                parts.append(clearances if on is True else jnp.where(on, clearances, 0.0))
         return jnp.concatenate(parts).astype(jnp.float32)
 
     @staticmethod

@@ -19,6 +19,7 @@ of the file. Files are read with `yaml.safe_load`: a scene is data, never code.
 import dataclasses
 import functools
 from pathlib import Path
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -58,19 +59,78 @@ class Scene:
     def num_variables(self) -> int:
         return len(self.variables)
 
+    def counts(self) -> tuple[int, ...]:
+        """Obstacle rows per kind (boxes, spheres, capsules)."""
+        return tuple(int(self.low[k].shape[0]) for k in KINDS)
+
+    def arrays(self, counts: tuple[int, ...] | None = None, variables: int | None = None) -> "SceneArrays":
+        """The scene as data (`sample_arrays` draws from it): its bounds padded to `counts` rows per
+        kind with `Obstacles.pad`'s far-away rows, its observed parameters to `variables` slots (zeros),
+        so that scenes of one program share array shapes (default: the scene's own counts)."""
+        counts = self.counts() if counts is None else tuple(counts)
+        variables = self.num_variables if variables is None else variables
+        if any(c < own for c, own in zip(counts, self.counts(), strict=True)) or variables < self.num_variables:
+            raise ValueError(
+                f"scene {self.name} has {self.counts()} obstacle rows and {self.num_variables} observed parameters; "
+                f"it cannot be padded to {counts} and {variables}"
+            )
+        names = dict(zip(KINDS, ("boxes", "spheres", "capsules"), strict=True))
+        low = Obstacles(*(Obstacles.pad(self.low[k], names[k], c) for k, c in zip(KINDS, counts, strict=True)), 0.0)
+        high = Obstacles(*(Obstacles.pad(self.high[k], names[k], c) for k, c in zip(KINDS, counts, strict=True)), 0.0)
+        # the observed parameters: their places in the flat vector of every kind's rows, in file order
+        offsets = np.cumsum([0, *(c * low[i].shape[1] for i, c in enumerate(counts))])
+        gathered = [
+            int(offsets[i] + r * low[i].shape[1] + col)
+            for i, kind in enumerate(KINDS)
+            for r, col in zip(*np.nonzero(self.low[kind] != self.high[kind]), strict=True)
+        ]
+        index = np.zeros(variables, np.int32)
+        index[: self.num_variables] = np.asarray(gathered, np.int32)[self.order]
+        region = self.target_low is not None
+        return SceneArrays(
+            low=low._replace(floor=np.float32(0.0 if self.floor else -np.inf)),
+            high=high._replace(floor=np.float32(0.0 if self.floor else -np.inf)),
+            observed=index,
+            observed_valid=np.arange(variables) < self.num_variables,
+            target_low=self.target_low if region else np.full(3, -np.inf, np.float32),
+            target_high=self.target_high if region else np.full(3, np.inf, np.float32),
+            region=np.bool_(region),
+        )
+
     def sample(self, key: jax.Array) -> tuple[Obstacles, jax.Array]:
         """The obstacles of one episode and the vector of its sampled parameters `[num_variables]`."""
-        keys = jax.random.split(key, len(KINDS))
-        params, observed = {}, []
-        for k, kind in zip(keys, KINDS, strict=True):
-            low, high = jnp.asarray(self.low[kind]), jnp.asarray(self.high[kind])
-            value = low + (high - low) * jax.random.uniform(k, low.shape)
-            params[kind] = value
-            mask = self.low[kind] != self.high[kind]
-            observed.append(value[np.nonzero(mask)])
-        v = jnp.concatenate(observed)[self.order] if self.num_variables else jnp.zeros((0,), jnp.float32)
-        floor = 0.0 if self.floor else -np.inf
-        return Obstacles(params["box"], params["sphere"], params["capsule"], jnp.asarray(floor, jnp.float32)), v
+        return sample_arrays(self.arrays(), key)
+
+
+class SceneArrays(NamedTuple):
+    """A scene as arrays (a pytree; a traced value of the reach env, so that scenes are lanes of one
+    program): per kind the bounds of every parameter (`Obstacles` of low and high bounds; the floor
+    height in both), the observed parameters as indices into the flat vector of all rows (`observed`,
+    padding slots marked off in `observed_valid`), and the target region (`region` false: none)."""
+
+    low: Obstacles
+    high: Obstacles
+    observed: np.ndarray  # [V] int32
+    observed_valid: np.ndarray  # [V] bool
+    target_low: np.ndarray  # [3]
+    target_high: np.ndarray  # [3]
+    region: np.ndarray  # [] bool
+
+
+def sample_arrays(scene: SceneArrays, key: jax.Array) -> tuple[Obstacles, jax.Array]:
+    """The obstacles of one episode of `scene` and its observed parameters `[V]` (zeros in padding
+    slots). Row r of a kind draws from its own key, so padding a scene leaves its draws unchanged."""
+    keys = jax.random.split(key, len(KINDS))
+    params = []
+    for k, low, high in zip(keys, scene.low[:3], scene.high[:3], strict=True):
+        low, high = jnp.asarray(low), jnp.asarray(high)
+        rows = [jax.random.uniform(jax.random.fold_in(k, j), low.shape[1:]) for j in range(low.shape[0])]
+        u = jnp.stack(rows) if rows else jnp.zeros(low.shape, jnp.float32)
+        params.append(low + (high - low) * u)
+    flat = jnp.concatenate([p.reshape(-1) for p in params])
+    observed = jnp.where(jnp.asarray(scene.observed_valid), flat[jnp.asarray(scene.observed)], 0.0)
+    floor = jnp.asarray(scene.low.floor, jnp.float32)
+    return Obstacles(params[0], params[1], params[2], floor), observed.astype(jnp.float32)
 
 
 def _number(x, where: str) -> tuple[float, float]:
