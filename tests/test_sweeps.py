@@ -167,6 +167,11 @@ def test_reproduce_refuses_bad_input_in_one_line(tmp_path, capsys):
     assert reproduce.main([f"table={bad}", "scale=smoke", f"runs={tmp_path}"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "cell panda/sac/ours/seed0" in err[0] and "num_envz" in err[0], err
+    corrupt = tmp_path / "corrupt.yaml"
+    corrupt.write_text("envs: [panda\nalgos: sac: td3\n")
+    assert reproduce.main([f"table={corrupt}", "scale=smoke"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is not valid YAML" in err[0], err
     good = tmp_path / "tiny.yaml"
     good.write_text(TABLE.format(train="algo.num_envs=4"))
     (tmp_path / "out").mkdir()
