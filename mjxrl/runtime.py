@@ -10,9 +10,12 @@ commands:
 - JAX's persistent compilation cache in `MJXRL_CACHE_DIR` (default `~/.cache/mjxrl/jax`; `none` turns
   it off): a program compiled once (a training chunk, a planner, an evaluation) loads from disk in the
   next process instead of compiling again;
-- with `MJXRL_DISTRIBUTED=1`, `jax.distributed.initialize()` for runs over several hosts (the
-  coordinator from JAX_COORDINATOR_ADDRESS, JAX_NUM_PROCESSES and JAX_PROCESS_ID, or a cluster's own
-  variables, which jax detects).
+- with `MJXRL_DISTRIBUTED=1`, `jax.distributed.initialize` for runs over several processes and hosts:
+  the coordinator from JAX_COORDINATOR_ADDRESS (HOST:PORT), JAX_NUM_PROCESSES and JAX_PROCESS_ID,
+  passed to it (this JAX reads only the address itself), or a cluster's own variables, which JAX
+  detects (SLURM, Open MPI); a coordinator that does not answer within MJXRL_DISTRIBUTED_TIMEOUT
+  seconds (default 60), a missing address or an id not below the count is one line, never a hang.
+  On CPUs the processes' collectives go through gloo.
 
 `provenance()` is what every results file records of the process that wrote it (the command, the
 device, the date, the versions): the benchmarks' JSON and the tables' JSON share it.
@@ -48,8 +51,81 @@ def configure() -> None:
         jax.config.update("jax_compilation_cache_dir", cache)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     if os.environ.get("MJXRL_DISTRIBUTED") == "1":
-        jax.distributed.initialize()
+        _initialize_distributed(jax)
     jax.config.update("jax_default_matmul_precision", "highest")
+
+
+CLUSTERS = ("SLURM_JOB_ID", "OMPI_COMM_WORLD_SIZE")  # variables of the clusters JAX detects by itself
+
+
+def _initialize_distributed(jax) -> None:
+    """`jax.distributed.initialize` from the variables above; a `UsageError` (one line) for what is wrong."""
+    from mjxrl.cli import UsageError
+
+    env = os.environ
+    address, count, pid = (env.get(f"JAX_{k}") for k in ("COORDINATOR_ADDRESS", "NUM_PROCESSES", "PROCESS_ID"))
+    try:
+        timeout = int(env.get("MJXRL_DISTRIBUTED_TIMEOUT", "60"))
+    except ValueError:
+        raise UsageError(
+            f"MJXRL_DISTRIBUTED_TIMEOUT must be a whole number of seconds, got {env['MJXRL_DISTRIBUTED_TIMEOUT']!r}"
+        ) from None
+    # a process that fails or is killed makes the others stop within about the timeout, never hang
+    kwargs: dict = {"initialization_timeout": timeout, "heartbeat_timeout_seconds": timeout}
+    kwargs["shutdown_timeout_seconds"] = timeout
+    if address is None:
+        if not any(k in env for k in CLUSTERS):
+            raise UsageError(
+                "MJXRL_DISTRIBUTED=1 needs the coordinator: set JAX_COORDINATOR_ADDRESS=HOST:PORT, "
+                "JAX_NUM_PROCESSES and JAX_PROCESS_ID, or run under a cluster JAX detects (SLURM, Open MPI)"
+            )
+    else:
+        if ":" not in address:
+            raise UsageError(f"JAX_COORDINATOR_ADDRESS must be HOST:PORT, got {address!r}")
+        try:
+            n, i = int(count), int(pid)
+        except (TypeError, ValueError):
+            raise UsageError(
+                f"JAX_COORDINATOR_ADDRESS={address} needs JAX_NUM_PROCESSES and JAX_PROCESS_ID as whole numbers, "
+                f"got {count!r} and {pid!r}"
+            ) from None
+        if not 0 <= i < n:
+            raise UsageError(f"JAX_PROCESS_ID must be in [0, {n}) for JAX_NUM_PROCESSES={n}, got {i}")
+        kwargs.update(coordinator_address=address, num_processes=n, process_id=i)
+        if i > 0:  # JAX's client aborts the process when the coordinator never answers: ask it first
+            _wait_for(address, timeout)
+    if not any(importlib.util.find_spec(p) for p in _GPU_PLUGINS):
+        jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    try:
+        jax.distributed.initialize(**kwargs)
+    except Exception as e:  # noqa: BLE001 (the runtime's errors have no common type)
+        where = f" at {address}" if address else ""
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise UsageError(
+            f"the distributed runtime did not start (coordinator{where}, {timeout} s): {first[:200]}"
+        ) from None
+
+
+def _wait_for(address: str, timeout: float) -> None:
+    """Return once the coordinator at HOST:PORT accepts a connection; a `UsageError` after `timeout` s."""
+    import socket
+    import time
+
+    from mjxrl.cli import UsageError
+
+    host, _, port = address.rpartition(":")
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            socket.create_connection((host, int(port)), timeout=1.0).close()
+            return
+        except (OSError, ValueError):
+            if time.monotonic() >= deadline:
+                raise UsageError(
+                    f"the coordinator at {address} did not answer within {timeout:g} s "
+                    "(is process 0 running? MJXRL_DISTRIBUTED_TIMEOUT sets the wait)"
+                ) from None
+            time.sleep(0.2)
 
 
 PACKAGES = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "brax", "flax", "optax", "orbax-checkpoint")

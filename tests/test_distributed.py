@@ -61,3 +61,34 @@ def test_sharded_runs_match_one_device():
     out = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, cwd=ROOT, timeout=1200)
     assert out.returncode == 0, out.stderr[-3000:]
     assert out.stdout.count(" ok ") == 2 and "planning ok" in out.stdout
+
+
+@pytest.mark.parametrize(
+    "variables, message",
+    [
+        ({}, "MJXRL_DISTRIBUTED=1 needs the coordinator: set JAX_COORDINATOR_ADDRESS=HOST:PORT"),
+        ({"JAX_COORDINATOR_ADDRESS": "localhost"}, "JAX_COORDINATOR_ADDRESS must be HOST:PORT, got 'localhost'"),
+        ({"JAX_COORDINATOR_ADDRESS": "127.0.0.1:1"}, "needs JAX_NUM_PROCESSES and JAX_PROCESS_ID as whole numbers"),
+        (
+            {"JAX_COORDINATOR_ADDRESS": "127.0.0.1:1", "JAX_NUM_PROCESSES": "2", "JAX_PROCESS_ID": "2"},
+            "JAX_PROCESS_ID must be in [0, 2) for JAX_NUM_PROCESSES=2, got 2",
+        ),
+        (  # nothing listens on port 1: process 1 gives up after the timeout instead of JAX aborting it
+            {"JAX_COORDINATOR_ADDRESS": "127.0.0.1:1", "JAX_NUM_PROCESSES": "2", "JAX_PROCESS_ID": "1"},
+            "the coordinator at 127.0.0.1:1 did not answer within 1 s",
+        ),
+    ],
+)
+def test_the_distributed_runtime_refuses_bad_settings_in_one_line(monkeypatch, variables, message):
+    import jax
+
+    from mjxrl import cli, runtime
+
+    for k in ("JAX_COORDINATOR_ADDRESS", "JAX_NUM_PROCESSES", "JAX_PROCESS_ID", *runtime.CLUSTERS):
+        monkeypatch.delenv(k, raising=False)
+    monkeypatch.setenv("MJXRL_DISTRIBUTED_TIMEOUT", "1")
+    for k, v in variables.items():
+        monkeypatch.setenv(k, v)
+    with pytest.raises(cli.UsageError) as e:
+        runtime._initialize_distributed(jax)
+    assert message in str(e.value) and "\n" not in str(e.value)
