@@ -41,13 +41,17 @@ class RunConfig:
     seeds: int = 1  # independent seeds trained together in one program (vmap): seed, seed + 1, ...
     resume: bool = False  # continue from the newest readable checkpoint in run_dir
     devices: str = "1"  # data-parallel over a mesh of devices: "all" or a count (mjxrl/distributed.py)
+    stop_success: float | None = None  # stop once the training success rate is >= this in stop_chunks chunks in a row
+    stop_chunks: int = 2
 
     def __post_init__(self):
         if self.network not in NETWORKS:
             raise ValueError(f"network must be one of {', '.join(NETWORKS)}, got {self.network!r}")
         if self.devices != "all" and not (self.devices.isdigit() and int(self.devices) >= 1):
             raise ValueError(f"devices must be 'all' or a positive count, got {self.devices!r}")
-        for name in ("eval_episodes", "checkpoint_every", "keep_checkpoints", "seeds"):
+        if self.stop_success is not None and not 0.0 < self.stop_success <= 1.0:
+            raise ValueError(f"stop_success must be in (0, 1] or none, got {self.stop_success!r}")
+        for name in ("eval_episodes", "checkpoint_every", "keep_checkpoints", "seeds", "stop_chunks"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
 

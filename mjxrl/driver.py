@@ -181,7 +181,7 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
         display = Display(total, start, console)
         diverged = [False] * len(cfgs)
         train_time = compile_time = 0.0
-        trained, chunk, stopped = 0, 0, False
+        trained, chunk, stopped, held, early = 0, 0, False, 0, False
         try:
             while (done := learner.iterations_done(env_steps(state))) < learner.iterations:
                 iterations = min(learner.chunk_iterations, learner.iterations - done)
@@ -203,8 +203,18 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
                 eta = (total - steps) * train_time / max(trained, 1)
                 display.update({"env_steps": steps, "steps_per_second": rate * len(cfgs), **mean}, eta)
                 last = done + iterations == learner.iterations
+                held = held + 1 if _holds(first.run.stop_success, mean) else 0
+                early = not last and held >= first.run.stop_chunks
+                last |= early
                 if chunk % first.run.checkpoint_every == 0 or last or time.time() >= deadline:
                     _save(program, checkpointers, state, steps, wall)
+                if early:
+                    console.print(
+                        f"stop_success: the training success held >= {first.run.stop_success:g} for "
+                        f"{held} chunks; stopping at {steps:,} env steps",
+                        highlight=False,
+                    )
+                    break
                 if time.time() >= deadline and not last:
                     stopped = True
                     break
@@ -234,7 +244,13 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
         results = program.final_evaluation(state)
     evaluation = time.perf_counter() - eval_tick
     seconds = {"setup": setup, "compile": compile_time, "train": train_time, "evaluation": evaluation}
-    return _outcomes(program, where, results, diverged, stopped, steps, seconds)
+    return _outcomes(program, where, results, diverged, stopped, steps, seconds, early)
+
+
+def _holds(threshold: float | None, mean: dict) -> bool:
+    """Whether a chunk's training success (its lowest lane's, `mean`'s `success_rate_min`) meets `threshold`."""
+    value = mean.get("success_rate_min", np.nan)
+    return threshold is not None and bool(np.isfinite(value)) and value >= threshold
 
 
 def _save(program: Program, checkpointers: list[Checkpointer], state, steps: int, wall: float) -> None:
@@ -255,11 +271,17 @@ def _log(program: Program, loggers: list[RunLogger], metrics: dict, diverged: li
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # no cell ended an episode: NaN
         keys = [k for k in ("return", "success_rate") if k in rows[0]]
-        return {k: float(np.nanmean([r[k] for r in rows])) for k in keys}
+        mean = {k: float(np.nanmean([r[k] for r in rows])) for k in keys}
+        if "success_rate" in rows[0]:  # every lane's own (a cell of several seeds: each seed's)
+            lanes = [v for r in rows for k, v in r.items() if k.startswith("success_rate_seed")]
+            lanes = lanes or [r["success_rate"] for r in rows]
+            mean["success_rate_min"] = float(np.min(lanes)) if np.all(np.isfinite(lanes)) else float("nan")
+        return mean
 
 
-def _outcomes(program: Program, where: list, results: list, diverged: list, stopped: bool, steps: int, seconds: dict):
-    """Each cell's train_eval.json, curves and report written (where it finished); its outcome."""
+def _outcomes(program: Program, where, results, diverged, stopped: bool, steps: int, seconds: dict, early: bool):
+    """Each cell's train_eval.json, curves and report written (where it finished); its outcome. `early`:
+    the run met `stop_success` before its last step (`stopped_early` in train_eval.json)."""
     out = []
     for i, w in enumerate(where):
         result = results[i]
@@ -270,6 +292,7 @@ def _outcomes(program: Program, where: list, results: list, diverged: list, stop
                 setup_seconds=round(seconds["setup"] + seconds["compile"], 2),
                 cells_in_program=len(program),
                 diverged=diverged[i],
+                stopped_early=early,
             )
             w.train_eval.write_text(json.dumps(result, indent=2) + "\n")
             curves.learning_curves([w.path], w.curves, [w.path.name])

@@ -161,9 +161,12 @@ def _peak_memory() -> int | None:
 
 
 def _finished(cell: Cell, learner) -> bool:
-    """Whether the cell trained to its program's last step (its `train_eval.json` says so)."""
+    """Whether the cell trained to its program's last step or met its `stop_success` (its `train_eval.json` says so)."""
     path = runs.RunDir(cell.cfg.run_dir).train_eval
-    return path.is_file() and json.loads(path.read_text()).get("env_steps") == learner.total_steps
+    if not path.is_file():
+        return False
+    result = json.loads(path.read_text())
+    return result.get("env_steps") == learner.total_steps or bool(result.get("stopped_early"))
 
 
 def _aggregate(rows: list[dict], paper: str | None, todo: list[Cell]) -> list[dict]:

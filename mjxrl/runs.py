@@ -83,7 +83,7 @@ def template(learner, seeds: int = 1):
 # Top-level keys that may differ between a run and its continuation; anything else, and any key of the
 # algorithm's config that its learner does not declare `resumable`, changes what the saved state
 # means (its shapes, or the experiment it belongs to).
-RESUMABLE = ("resume", "run_dir", "checkpoint_every", "keep_checkpoints", "devices")
+RESUMABLE = ("resume", "run_dir", "checkpoint_every", "keep_checkpoints", "devices", "stop_success", "stop_chunks")
 # what a run directory holds once a run has started in it
 RUN_FILES = ("config.yaml", "metrics.csv", "train_eval.json", "checkpoints")
 

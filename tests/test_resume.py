@@ -215,3 +215,25 @@ def test_a_key_added_since_a_run_was_saved_reads_as_its_default(tmp_path):
     changed = config.load(["env=omni_primitive", "algo=ppo", "algo.state_dependent_std=true", f"run_dir={tmp_path}"])
     with pytest.raises(config.ConfigError, match="algo.state_dependent_std=False, not True"):
         runs.check_resumable(saved, changed)
+
+
+def test_stop_success_ends_a_run_once_its_success_holds(tmp_path, capsys):
+    """`stop_success=S stop_chunks=K`: training ends at the first chunk boundary after K chunks in a row
+    whose training success (every lane's) is >= S, saved and evaluated like a run that ran to its end.
+    A target within 1 m of the gripper is reached on every first step: success 1.0 in every chunk."""
+    from mjxrl import train
+
+    run_dir = tmp_path / "early"
+    argv = [*COMMON[:-1], "env.distance_threshold=1.0", "algo.total_steps=200", "algo.num_chunks=5"]
+    argv += ["stop_success=0.9", "stop_chunks=2", f"run_dir={run_dir}"]
+    assert train.main(argv) == 0
+    said = " ".join(capsys.readouterr().err.split())
+    assert "stop_success: the training success held >= 0.9 for 2 chunks; stopping at 80 env steps" in said
+    rows = list(csv.DictReader((run_dir / "metrics.csv").open()))
+    assert [int(r["env_steps"]) for r in rows] == [40, 80] and all(float(r["success_rate"]) == 1.0 for r in rows)
+    result = json.loads((run_dir / "train_eval.json").read_text())
+    assert result["stopped_early"] is True and result["env_steps"] == 80
+    assert result["policy"]["success_rate"] == 1.0
+    assert sorted(int(p.name) for p in (run_dir / "checkpoints").iterdir())[-1] == 80
+    assert train.main(["stop_success=1.5", f"run_dir={tmp_path / 'x'}"]) == 2
+    assert "stop_success must be in (0, 1] or none, got 1.5" in capsys.readouterr().err
