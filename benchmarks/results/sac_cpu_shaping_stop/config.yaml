@@ -1,0 +1,53 @@
+seed: 0
+eval_seed: 1000003
+eval_episodes: 256
+network: default
+checkpoint_every: 5
+keep_checkpoints: 2
+seeds: 1
+resume: false
+devices: '1'
+stop_success: 0.995
+stop_chunks: 2
+env:
+  name: panda
+  max_speed: 0.2
+  max_steps: 50
+  distance_threshold: 0.05
+  reward: joint
+  boost: 10.0
+  step_penalty: 0.1
+  reset_actions: 10
+  target_range: 0.5
+  ctrl_dt: 0.05
+  sim_dt: 0.01
+  scene: none
+  collision_reward: -10.0
+  shaping: 10.0
+  collision_ends: true
+  self_collision: true
+  clearance_obs: false
+  target_tries: 256
+  pad_boxes: 0
+  pad_spheres: 0
+  pad_capsules: 0
+  pad_variables: 0
+  pad_steps: 0
+  pad_clearance: false
+algo:
+  name: sac
+  total_steps: 200000
+  num_envs: 16
+  learning_starts: 2000
+  grad_updates_per_step: 4
+  batch_size: 256
+  buffer_size: 100000
+  learning_rate: 0.0003
+  discount: 0.99
+  tau: 0.005
+  init_alpha: 0.05
+  target_entropy: null
+  reward_scale: 1.0
+  normalize_observations: true
+  num_chunks: 20
+run_dir: /tmp/def_s995
