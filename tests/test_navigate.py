@@ -106,3 +106,18 @@ def test_a_payload_outside_the_policys_training_is_named_in_a_warning():
     bare = OmniPrimitive(PrimitiveConfig())
     assert navigation.payload_warning(bare, (0.0, 0.3, 0.0)) is None  # no mass: where is moot
     assert "trained with no payload; the base carries 2 kg" in navigation.payload_warning(bare, (2.0, 0.0, 0.0))
+
+
+def test_more_obstacles_than_fit_are_a_warning_and_the_json_says_how_many(tmp_path, capsys):
+    """`obstacles=500` on the lab map: fewer fit where the goal stays reachable; the command says so in
+    one warning line and `navigation.json` records the count asked for and the count placed."""
+    import json
+
+    argv = [f"map={ROOT / 'envs' / 'omni' / 'maps' / 'lab.txt'}", "variant=kinematic", "n=1", "obstacles=500"]
+    argv += ["start=0,17", "goal=8,0", f"out={tmp_path}"]
+    assert navigate.main(argv) == 0
+    warnings = [line for line in capsys.readouterr().err.splitlines() if line.startswith("warning:")]
+    assert len(warnings) == 1 and "obstacles=500 but only" in warnings[0], warnings
+    record = json.loads((tmp_path / "navigation.json").read_text())
+    placed = record["obstacles_placed"]
+    assert record["obstacles_per_run"] == 500 and len(placed) == 1 and 0 < placed[0] < 500
