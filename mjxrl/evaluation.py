@@ -118,10 +118,8 @@ def evaluate_runs(
         tick = time.perf_counter()
         env = group[0].env
         settings = dataclasses.replace(args, seed=seeds.pop() if args.seed is None else args.seed)
-        varying = [f for f in env.traceable if len({repr(getattr(r.cfg.env, f)) for r in group}) > 1]
-        stack = lambda *xs: jnp.stack([jnp.asarray(x) for x in xs])  # noqa: E731
-        values = {f: jax.tree.map(stack, *[env.encode(f, getattr(r.cfg.env, f)) for r in group]) for f in varying}
-        states = jax.tree.map(stack, *[r.state for r in group])
+        _, values = program.cell_values(env, [r.cfg.env for r in group])
+        states = jax.tree.map(lambda *xs: jnp.stack(xs), *[r.state for r in group])
         lanes = entry.evaluation.evaluate_lanes(env, group[0].learner.policy, states, values, settings, progress)
         share = (time.perf_counter() - tick) / len(group)
         for i, run, figures in zip(index, group, lanes, strict=True):

@@ -70,6 +70,14 @@ def _padded(cfgs: list[config.Config]) -> list[config.Config]:
     return [c if e == c.env else dataclasses.replace(c, env=e) for c, e in zip(cfgs, envs, strict=True)]
 
 
+def cell_values(env, configs: list) -> tuple[list[str], dict]:
+    """(the traceable fields in which the env `configs` differ, their encoded values stacked over the
+    configs: NumPy `[C, ...]` trees), what the lanes of a program of those cells read."""
+    varying = [f for f in env.traceable if len({_hashable(getattr(c, f)) for c in configs}) > 1]
+    stack = lambda *xs: np.stack([np.asarray(x) for x in xs])  # noqa: E731
+    return varying, {f: jax.tree.map(stack, *[env.encode(f, getattr(c, f)) for c in configs]) for f in varying}
+
+
 def _hashable(v):
     return json.dumps(v, sort_keys=True, default=str)
 
@@ -105,10 +113,7 @@ class Program:
         self.seeds = first.run.seeds
         self.lanes = len(self.cfgs) * self.seeds
         self.batched = self.lanes > 1
-        self.varying = [f for f in env.traceable if len({_hashable(getattr(c.env, f)) for c in self.cfgs}) > 1]
-        stack = lambda *xs: np.stack([np.asarray(x) for x in xs])  # noqa: E731
-        encoded = {f: [env.encode(f, getattr(c.env, f)) for c in self.cfgs] for f in self.varying}
-        per_cell = {f: jax.tree.map(stack, *v) for f, v in encoded.items()}
+        self.varying, per_cell = cell_values(env, [c.env for c in self.cfgs])
         self.mesh = _mesh(first, learner, self.lanes)
         self.values = self.place(jax.tree.map(lambda v: jnp.asarray(np.repeat(v, self.seeds, axis=0)), per_cell))
         self._train: dict[int, object] = {}

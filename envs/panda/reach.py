@@ -127,6 +127,17 @@ SCENE_ENVS = {
 PADS = ("pad_boxes", "pad_spheres", "pad_capsules", "pad_variables", "pad_steps", "pad_clearance")
 
 
+def _shapes(c: ReachConfig) -> tuple:
+    """The static shapes of `c`: obstacle rows per kind, observed slots, the episode bound, the
+    clearance slot, and whether it draws `target_tries` candidates (a target region, or padded)."""
+    scene = scenes.load(c.scene)
+    pads = (c.pad_boxes, c.pad_spheres, c.pad_capsules)
+    counts = tuple(max(p, n) for p, n in zip(pads, scene.counts(), strict=True))
+    region = scene.target_low is not None or any(getattr(c, f) for f in PADS)
+    variables, bound = max(c.pad_variables, scene.num_variables), max(c.pad_steps, c.max_steps)
+    return (*counts, variables, bound, bool(c.pad_clearance or c.clearance_obs), region)
+
+
 def scene_config(env_name: str) -> type:
     """The ReachConfig subclass of `env_name` in SCENE_ENVS: the same keys, other defaults."""
     fields = [(k, type(v), dataclasses.field(default=v)) for k, v in SCENE_ENVS[env_name].items()]
@@ -189,16 +200,12 @@ class PandaReach(Task):
     def __init__(self, config: ReachConfig = ReachConfig()):
         self.config = config
         self.scene = scenes.load(config.scene)  # this config's own scene; its shapes unless padded
-        pads = (config.pad_boxes, config.pad_spheres, config.pad_capsules)
-        self._counts = tuple(max(p, c) for p, c in zip(pads, self.scene.counts(), strict=True))
-        self._variables = max(config.pad_variables, self.scene.num_variables)
-        self._clearance_slot = bool(config.pad_clearance or config.clearance_obs)
-        self._bound = max(config.pad_steps, config.max_steps)
-        padded = any(getattr(config, f) for f in PADS)
+        *counts, self._variables, self._bound, self._clearance_slot, region = _shapes(config)
+        self._counts = tuple(counts)
         # candidate targets of a draw: a padded env draws as many as a scene with a region would, so
         # that any scene can be its lane (the first candidates are the same whatever their number)
         self._tries = min(self.COLLISION_TRIES, config.target_tries)
-        self._draws = config.target_tries if padded or self.scene.target_low is not None else self._tries
+        self._draws = config.target_tries if region else self._tries
         self._arrays: dict[str, scenes.SceneArrays] = {}
         self.setup_mjx(load_model(config.sim_dt), config.sim_dt, config.ctrl_dt, self._servo_physics)
         self._draw_from = jax.jit(self._draw_with)  # the same for a draw of `sample_problem`
@@ -209,21 +216,7 @@ class PandaReach(Task):
         """`configs` of cells of one program with common shapes: where their scenes' obstacle rows,
         observed parameters, target regions, horizons or clearance slots differ, every `pad_*` field
         set to the largest of them (unchanged where they agree)."""
-        shapes = []
-        for c in configs:
-            scene = scenes.load(c.scene)
-            counts = (max(c.pad_boxes, scene.counts()[0]), max(c.pad_spheres, scene.counts()[1]))
-            counts += (max(c.pad_capsules, scene.counts()[2]),)
-            region = scene.target_low is not None or any(getattr(c, f) for f in PADS)
-            shapes.append(
-                (
-                    *counts,
-                    max(c.pad_variables, scene.num_variables),
-                    max(c.pad_steps, c.max_steps),
-                    bool(c.pad_clearance or c.clearance_obs),
-                    region,
-                )
-            )
+        shapes = [_shapes(c) for c in configs]
         if len(set(shapes)) == 1:
             return list(configs)
         top = [max(s[i] for s in shapes) for i in range(len(PADS))]
