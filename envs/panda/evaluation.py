@@ -116,7 +116,7 @@ def evaluate_lanes(env, policy: Callable, states, values: dict, settings: Any, p
     `policy(states[c], obs)` on `env.with_values(values[c])` (its scene, reward, speed, ...), every
     lane on the configurations its own env draws from the same seed. One compiled program runs every
     lane's episodes (the weights and values its inputs), `batch` episodes a call over all lanes; the
-    figures are those of `evaluate` on each cell alone (tests/test_planning.py)."""
+    figures are those of `evaluate` on each cell alone (tests/test_sweeps.py)."""
     n, r, m = settings.n_configs, settings.repeats, settings.safety_configs
     lanes = int(jax.tree.leaves(states)[0].shape[0])
     report = (lambda stage: lambda d, t: progress(stage, d, t)) if progress else (lambda stage: None)
