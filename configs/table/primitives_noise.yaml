@@ -2,7 +2,9 @@
 # the policy's exploration mended. At 32 M steps the two failing 25 cm primitives are a bang-bang limit
 # cycle whose means lie at 1.5-2.0 (past the env's clip at 1, where every sample acts alike and the
 # surrogate has no gradient), and one shared noise vector (std 0.03) has shrunk for all eight
-# (benchmarks/README.md, the primitives on the GPU).
+# (benchmarks/README.md, the primitives on the GPU). On the CPU, the four 25 cm moves alone
+# (benchmarks/primitive_study.py): the state-dependent noise removes the cycle (success 1.000, 0.7 cm),
+# the bounds loss alone does not (0.000); the primitives table now trains with it.
 #   python -m mjxrl.reproduce table=primitives_noise [rows=explore] [time_limit=SECONDS]
 # Each row is its own program (they differ in the algorithm's settings), three seeds each.
 paper: primitives
