@@ -107,8 +107,9 @@ class Task(Env):
         of MJX's step, and `with_values` copies share it. Such a jitted piece takes a traceable field as
         an argument, never reads it from `self.config`: it would capture the first caller's tracer."""
         self.mj_model = mj_model
-        self.sys = mjx.put_model(mj_model, device=jax.local_devices()[0])
-        self._data0 = mjx.make_data(mj_model)
+        here = jax.local_devices()[0]  # MJX's default is jax.devices()[0], process 0's device
+        self.sys = mjx.put_model(mj_model, device=here)
+        self._data0 = mjx.make_data(mj_model, device=here)
         self._substeps = int(round(ctrl_dt / sim_dt))
         self._physics = jax.jit(physics)
 

@@ -44,8 +44,11 @@ class Checkpointer:
                 continue
             restored, why = None, None
             # as saved first (a sharded state back onto its devices); failing that, onto this process'
-            # device (a checkpoint written on a GPU, read on a CPU)
-            for target in (template, jax.tree.map(_here, template)):
+            # device (a checkpoint written on a GPU, read on a CPU). Over several processes, onto each
+            # process' own device at once: the saved devices may be another process' (the caller lays
+            # the whole state out over the processes' devices)
+            here = jax.tree.map(_here, template)
+            for target in (template, here) if jax.process_count() == 1 else (here,):
                 args = ocp.args.Composite(state=ocp.args.StandardRestore(_pack(target)), meta=ocp.args.JsonRestore())
                 try:
                     restored = self._manager.restore(step, args=args)

@@ -9,6 +9,12 @@ The agents' jitted chunks then run as one SPMD program: XLA partitions the rollo
 by the batch axis and inserts the all-reduces that average the gradients, so the sharded run
 computes what the one-device run with the same global batch computes. With one device nothing
 changes. Batched planning is split the same way (`shard_batch`).
+
+Over several processes (one controller a host) every process runs the same program on its own
+devices' part of the global arrays; each process computes what it needs from its own local copies
+(an env's model and empty data live on its own first device), and only `primary()` (process 0)
+writes a run's files; every process takes part in the orbax checkpoints, which save and restore
+each process' shards. `fetch` reads a result to the host whatever its layout.
 """
 
 import jax
@@ -27,7 +33,54 @@ def device_count(spec: str) -> int:
         raise ValueError(f"devices must be 'all' or a positive count, got {spec!r}") from None
     if not 1 <= n <= available:
         raise ValueError(f"devices={n} but {available} device(s) are present")
+    if jax.process_count() > 1 and n < available:
+        raise ValueError(
+            f"devices={n} on {jax.process_count()} processes: a run over several processes uses every device "
+            f"of every process ({available}); pass devices=all"
+        )
     return n
+
+
+def primary() -> bool:
+    """Whether this process writes the files of a run or a table (process 0; the only one without
+    the distributed runtime)."""
+    return jax.process_index() == 0
+
+
+def barrier(name: str) -> None:
+    """Wait until every process reaches the barrier `name` (nothing with one process)."""
+    if jax.process_count() > 1:
+        from jax.experimental import multihost_utils
+
+        multihost_utils.sync_global_devices(name)
+
+
+def fetch(tree):
+    """`jax.device_get`, for arrays spread over several processes too (gathered to every process)."""
+
+    def one(x):
+        if isinstance(x, jax.Array) and not x.is_fully_addressable and not x.is_fully_replicated:
+            from jax.experimental import multihost_utils
+
+            return np.asarray(multihost_utils.process_allgather(x, tiled=True))
+        return jax.device_get(x)
+
+    return jax.tree.map(one, tree)
+
+
+def put(tree, shardings):
+    """`jax.device_put(tree, shardings)`; over several processes, from each process' own copy of the
+    whole tree (a fresh or restored state on its own device), each process placing its own shards."""
+    if jax.process_count() == 1:
+        return jax.device_put(tree, shardings)
+
+    def one(x, sharding):
+        if isinstance(x, jax.Array) and not x.is_fully_addressable:  # a global array already
+            return jax.device_put(x, sharding)
+        host = np.asarray(jax.device_get(x))
+        return jax.make_array_from_callback(host.shape, sharding, lambda index: host[index])
+
+    return jax.tree.map(one, tree, shardings)
 
 
 def make_mesh(n: int) -> Mesh:

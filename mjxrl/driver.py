@@ -27,7 +27,7 @@ import yaml
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn
 
-from mjxrl import config, curves, report, runs
+from mjxrl import config, curves, distributed, report, runs
 from mjxrl.checkpoint import Checkpointer
 from mjxrl.cli import Interrupted, UsageError
 from mjxrl.logger import RunLogger
@@ -92,14 +92,14 @@ class Display:
 
 
 def env_steps(state) -> int:
-    return int(np.asarray(jax.device_get(state.env_steps)).reshape(-1)[0])
+    return int(np.asarray(distributed.fetch(state.env_steps)).reshape(-1)[0])
 
 
 def row(metrics: dict, seeds: int) -> dict:
     """Chunk metrics as CSV columns: as they are for one seed; mean, std and per seed for several.
 
     Episode metrics are means over the episodes that ended in the chunk, NaN where none did."""
-    metrics = jax.device_get(metrics)
+    metrics = distributed.fetch(metrics)
     flat = {k: np.asarray(v, np.float64) for k, v in metrics.items() if k != "episode"}
     for k, v in metrics["episode"].items():
         flat["success_rate" if k == "success" else k] = np.asarray(v, np.float64)
@@ -151,8 +151,9 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
     Returns per cell {"run_dir", "status" (finished | stopped | diverged), "env_steps", "result"
     (the train_eval.json content, None when stopped), "setup_seconds", "compile_seconds", "train_seconds",
     "evaluation_seconds"}."""
-    console = console or Console(stderr=True)
+    console = console or _console()
     cfgs, learner = program.cfgs, program.learner
+    writer = distributed.primary()  # over several processes, process 0 writes the run's files
     where = [runs.RunDir(c.run_dir) for c in cfgs]
     tick = time.perf_counter()
     program.check()
@@ -166,9 +167,10 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
         setup = time.perf_counter() - tick
         for cfg, w in zip(cfgs, where, strict=True):
             w.path.mkdir(parents=True, exist_ok=True)
-            w.config.write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+            if writer:
+                w.config.write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
         start = env_steps(state)
-        loggers = [RunLogger(w.metrics, w.tensorboard, resume_from=resumed) for w in where]
+        loggers = [RunLogger(w.metrics, w.tensorboard, resume_from=resumed) if writer else _Unlogged() for w in where]
         total, first = learner.total_steps, cfgs[0]
         seeds = f" x {program.seeds} seeds" if program.seeds > 1 else ""
         if len(cfgs) == 1:
@@ -191,7 +193,7 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
                 display.stage("training")
                 clock_start = time.perf_counter()
                 state, metrics = program.train(state, iterations)
-                metrics = jax.device_get(metrics)
+                metrics = distributed.fetch(metrics)
                 elapsed = time.perf_counter() - clock_start
                 train_time += elapsed
                 chunk += 1
@@ -247,6 +249,21 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
     return _outcomes(program, where, results, diverged, stopped, steps, seconds, early)
 
 
+def _console() -> Console:
+    """The progress console: stderr, silent on every process but the first of a distributed run."""
+    return Console(stderr=True, quiet=not distributed.primary())
+
+
+class _Unlogged:
+    """The logger of a process that writes no files (not the first of a distributed run)."""
+
+    def log(self, row: dict) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
 def _holds(threshold: float | None, mean: dict) -> bool:
     """Whether a chunk's training success (its lowest lane's, `mean`'s `success_rate_min`) meets `threshold`."""
     value = mean.get("success_rate_min", np.nan)
@@ -285,7 +302,7 @@ def _outcomes(program: Program, where, results, diverged, stopped: bool, steps: 
     out = []
     for i, w in enumerate(where):
         result = results[i]
-        if result is not None:
+        if result is not None and distributed.primary():
             result.update(
                 env_steps=steps,
                 train_seconds=round(seconds["train"], 2),
@@ -320,13 +337,14 @@ def train(
     `after(indices, outcomes)` called after each; the per-cell outcomes in the order of `cfgs`.
     Programs left when `deadline` passes (after one chunk at least) or after a program stopped are not
     started, their cells "pending"."""
-    console = console or Console(stderr=True)
+    console = console or _console()
     for cfg in cfgs:
         runs.check_start(cfg)
     programs = build(cfgs) if programs is None else programs
     for _, p in programs:
         for cfg in p.cfgs:
             runs.check_saved_config(cfg, p.learner.resumable)
+    distributed.barrier("mjxrl: the run directories checked")  # before any process writes one
     out: list[dict | None] = [None] * len(cfgs)
     for n, (index, p) in enumerate(programs):
         if n and (time.time() >= deadline or any(o and o["status"] == "stopped" for o in out)):

@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 from rich.console import Console
 
-from mjxrl import cli, program, runs, smoothness, video
+from mjxrl import cli, distributed, program, runs, smoothness, video
 from mjxrl.registry import ENVS
 from planners.sampling import PLANNERS, PlannerConfig
 
@@ -58,7 +58,7 @@ class Progress:
     evaluation) left off: its first batch, compilation included, is in its seconds and its time left."""
 
     def __init__(self):
-        self.console, self.stage = Console(stderr=True), None
+        self.console, self.stage = Console(stderr=True, quiet=not distributed.primary()), None
         self.tick = self.last = time.perf_counter()
 
     def __call__(self, stage: str, done: int, total: int) -> None:

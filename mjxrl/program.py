@@ -179,7 +179,7 @@ class Program:
         """`tree` on the mesh, or committed to this process' device."""
         if self.mesh is None:
             return runs.commit(tree)
-        return jax.device_put(tree, self.layout(tree))
+        return distributed.put(tree, self.layout(tree))
 
     def init(self):
         if not self.batched:
@@ -237,7 +237,7 @@ class Program:
             pick = lambda x: x[source]  # noqa: E731
             return jax.vmap(lane)(jax.tree.map(pick, lanes), jax.tree.map(pick, values), is_random)
 
-        final = jax.device_get(jax.jit(runner)(state, values))
+        final = distributed.fetch(jax.jit(runner)(state, values))
         summaries = [summary(jax.tree.map(lambda x, i=i: x[i], final)) for i in range(len(source))]
         trained, random = summaries[: self.lanes], summaries[self.lanes :]
         out = []

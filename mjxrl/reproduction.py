@@ -27,7 +27,7 @@ import numpy as np
 import yaml
 from rich.console import Console
 
-from mjxrl import cli, config, curves, driver, evaluation, papers, program, report, runs, runtime
+from mjxrl import cli, config, curves, distributed, driver, evaluation, papers, program, report, runs, runtime
 from mjxrl.cli import UsageError
 
 TABLES = config.CONFIG_DIR / "table"
@@ -85,6 +85,7 @@ class ReproduceArgs:
     out: Path = Path("outputs/tables")  # the table's JSON, markdown and figure (benchmarks/results: the shipped)
     overwrite: bool = False  # replace a table JSON in `out` that is not this table's own (a continuation is)
     plan: bool = False  # print the table's programs, env steps and predicted times, and run nothing
+    devices: str = "1"  # each program over a mesh of devices: "all" (every process' too) or a count
 
     def __post_init__(self):
         if self.scale not in SCALES:
@@ -120,7 +121,7 @@ def load_table(name: str) -> dict:
     return table
 
 
-def cells(table: dict, name: str, scale: str, root: Path, only: tuple[str, ...] = ()) -> list[Cell]:
+def cells(table: dict, name: str, scale: str, root: Path, only: tuple[str, ...] = (), devices: str = "1") -> list[Cell]:
     """Every cell of the table at `scale` (of the rows `only`, when given), each config loaded and
     checked (nothing runs before all are)."""
     if scale not in table["scales"]:
@@ -146,7 +147,7 @@ def cells(table: dict, name: str, scale: str, root: Path, only: tuple[str, ...] 
                     run_dir = Path(root) / name / scale / env / algo / row / f"seed{seed}"
                     per_algo = s.get("algo_train", {}).get(algo, [])
                     overrides = [f"env={env}", f"algo={algo}", *s.get("train", []), *per_algo, *(rows[row] or [])]
-                    overrides += [f"seed={seed}", "resume=true", f"run_dir={run_dir}"]
+                    overrides += [f"seed={seed}", "resume=true", f"run_dir={run_dir}", f"devices={devices}"]
                     try:
                         cfg = config.load(overrides)
                     except UsageError as e:
@@ -228,7 +229,8 @@ def _evaluate(cells: list[Cell], rows: list[dict], planners: tuple, settings: di
     e_args = evaluation.EvaluateArgs(run=Path("."), planners=planners, **settings)
     results = evaluation.evaluate_runs([c.cfg.run_dir for c in cells], e_args, plans=plans)
     for cell, row, result in zip(cells, rows, results, strict=True):
-        report.write_evaluation(cell.cfg.run_dir, result)
+        if distributed.primary():  # every process evaluates alike; one writes
+            report.write_evaluation(cell.cfg.run_dir, result)
         row["evaluation"] = _brief(result)
         if row["status"] != "diverged":
             row["status"] = "evaluated"
@@ -293,10 +295,10 @@ def _check_output(path: Path, root: Path, overwrite: bool) -> None:
 def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
     """Train, evaluate and tabulate every cell of the table `args.table` at `args.scale` (see the
     module's docstring); the table's record, also written to `<out>/<name>.json` and `.md`."""
-    console = console or Console(stderr=True)
+    console = console or Console(stderr=True, quiet=not distributed.primary())
     table = load_table(args.table)
     table_name = table.get("name", Path(args.table).stem)
-    todo = cells(table, table_name, args.scale, args.runs, args.rows)
+    todo = cells(table, table_name, args.scale, args.runs, args.rows, args.devices)
     scale = table["scales"][args.scale]
     settings = scale.get("evaluate", {})
     try:
@@ -312,7 +314,10 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
         print(f"table {table_name} ({args.scale}): " + "\n".join(plan_lines(todo, built, previous)))
         return {"table": table_name, "scale": args.scale, "planned": True}
     _check_output(out / f"{name}.json", Path(args.runs) / table_name / args.scale, args.overwrite)
-    out.mkdir(parents=True, exist_ok=True)
+    distributed.barrier("mjxrl: the table's output checked")  # before process 0 writes it
+    writer = distributed.primary()  # over several processes, process 0 writes the table's files
+    if writer:
+        out.mkdir(parents=True, exist_ok=True)
     record = {
         "table": table_name,
         "scale": args.scale,
@@ -337,6 +342,8 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
             )
 
     def write():
+        if not writer:
+            return
         record["cells"], record["rows"] = rows, _aggregate(rows, paper, todo)
         record["peak_gpu_memory_bytes"] = _peak_memory()
         (out / f"{name}.json").write_text(json.dumps(record, indent=2) + "\n")
@@ -357,8 +364,9 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
     train = [i for i in range(len(todo)) if not finished[i]]
     for i in train:  # a cell stopped before its first checkpoint has nothing to continue from
         where = runs.RunDir(todo[i].cfg.run_dir)
-        if where.path.is_dir() and not runs.checkpoint_steps(where.checkpoints):
+        if writer and where.path.is_dir() and not runs.checkpoint_steps(where.checkpoints):
             shutil.rmtree(where.path)
+    distributed.barrier("mjxrl: cells without a checkpoint cleared")
     tick = [time.perf_counter()]
 
     def after(index: list[int], outcomes: list[dict]) -> None:
@@ -403,7 +411,8 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
         except cli.Interrupted as e:
             write()
             raise cli.Interrupted(f"{e}; the same command continues") from None
-    _curves(record, out / f"{name}_curves.png")
+    if writer:
+        _curves(record, out / f"{name}_curves.png")
     write()
     done = sum(r.get("evaluation") is not None for r in rows)
     console.print(f"{done}/{len(rows)} cells evaluated -> {out / (name + '.json')}", highlight=False)

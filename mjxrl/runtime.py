@@ -70,8 +70,9 @@ def _initialize_distributed(jax) -> None:
         raise UsageError(
             f"MJXRL_DISTRIBUTED_TIMEOUT must be a whole number of seconds, got {env['MJXRL_DISTRIBUTED_TIMEOUT']!r}"
         ) from None
-    # a process that fails or is killed makes the others stop within about the timeout, never hang
-    kwargs: dict = {"initialization_timeout": timeout, "heartbeat_timeout_seconds": timeout}
+    # a process that fails or is killed makes the others stop within about the timeout, never hang: our
+    # watchdog (`_watch`) says so in one line before JAX's own heartbeat check aborts the process
+    kwargs: dict = {"initialization_timeout": timeout, "heartbeat_timeout_seconds": 2 * timeout + 10}
     kwargs["shutdown_timeout_seconds"] = timeout
     if address is None:
         if not any(k in env for k in CLUSTERS):
@@ -104,6 +105,58 @@ def _initialize_distributed(jax) -> None:
         raise UsageError(
             f"the distributed runtime did not start (coordinator{where}, {timeout} s): {first[:200]}"
         ) from None
+    if jax.process_count() > 1:
+        _watch(jax.process_index(), jax.process_count(), timeout)
+
+
+def _watch(me: int, count: int, timeout: float) -> None:
+    """A daemon thread: this process' heartbeat (a counter in the coordinator's key-value store, every
+    second), and the others' read. A process whose counter stands still for `timeout` s, or a
+    coordinator that no longer answers, ends this one: one line on stderr, exit status 1 (the newest
+    checkpoint is what `resume=true` continues from). Without it JAX's runtime aborts the process
+    with a C++ stack trace once its own heartbeat check fails."""
+    import threading
+    import time
+
+    from jax._src import distributed as jax_distributed
+
+    client = jax_distributed.global_state.client
+    seen = {i: (None, time.monotonic()) for i in range(count) if i != me}
+
+    def stop(message: str) -> None:
+        sys.stderr.write(
+            f"error: process {me} of {count}: {message}; stopping (resume=true continues from the newest checkpoint)\n"
+        )
+        sys.stderr.flush()
+        os._exit(1)
+
+    def read(i: int):
+        try:
+            return client.key_value_try_get(f"mjxrl/alive/{i}")
+        except Exception as e:  # noqa: BLE001 (a key not yet set reads NOT_FOUND; anything else fails)
+            if "NOT_FOUND" in str(e):
+                return None
+            raise
+
+    def beat() -> None:
+        n = 0
+        while True:
+            n += 1
+            try:
+                client.key_value_set(f"mjxrl/alive/{me}", str(n), allow_overwrite=True)
+                now = time.monotonic()
+                for i, (value, since) in seen.items():
+                    current = read(i)
+                    if current != value:
+                        seen[i] = (current, now)
+                    elif now - since > timeout:
+                        stop(f"process {i} has not answered for {timeout:g} s (killed, crashed or cut off)")
+            except Exception as e:  # noqa: BLE001 (the coordinator's process is gone)
+                first = str(e).strip().splitlines()[0][:160] if str(e).strip() else type(e).__name__
+                stop(f"the coordinator (process 0) no longer answers ({first})")
+            time.sleep(1.0)
+
+    threading.Thread(target=beat, name="mjxrl-heartbeat", daemon=True).start()
 
 
 def _wait_for(address: str, timeout: float) -> None:

@@ -17,6 +17,7 @@ import jax
 import numpy as np
 
 from envs.panda.evaluation import configuration_keys, nan_none
+from mjxrl import distributed
 from planners.sampling import PlannerConfig, solve
 
 PLAN_BATCH = 256  # planning problems per compiled call (PRM needs about 3 GB for 256)
@@ -36,7 +37,7 @@ def _solved(name: str, problems, keys, cfg: PlannerConfig, plans) -> dict:
                 return {k: f[k] for k in FIELDS}
     result = jax.device_get(solve(name, problems, keys, cfg))
     out = {k: np.asarray(getattr(result, k)) for k in FIELDS}
-    if path is not None:
+    if path is not None and distributed.primary():  # over several processes, process 0 keeps them
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(".tmp.npz")
         np.savez(tmp, **out)
