@@ -21,6 +21,7 @@ commands:
 device, the date, the versions): the benchmarks' JSON and the tables' JSON share it.
 """
 
+import atexit
 import datetime
 import importlib.util
 import os
@@ -138,24 +139,40 @@ def _watch(me: int, count: int, timeout: float) -> None:
                 return None
             raise
 
+    lock, finished = threading.Lock(), []
+
     def beat() -> None:
         n = 0
         while True:
             n += 1
-            try:
-                client.key_value_set(f"mjxrl/alive/{me}", str(n), allow_overwrite=True)
-                now = time.monotonic()
-                for i, (value, since) in seen.items():
-                    current = read(i)
-                    if current != value:
-                        seen[i] = (current, now)
-                    elif now - since > timeout:
-                        stop(f"process {i} has not answered for {timeout:g} s (killed, crashed or cut off)")
-            except Exception as e:  # noqa: BLE001 (the coordinator's process is gone)
-                first = str(e).strip().splitlines()[0][:160] if str(e).strip() else type(e).__name__
-                stop(f"the coordinator (process 0) no longer answers ({first})")
+            with lock:
+                if finished:
+                    return
+                try:
+                    client.key_value_set(f"mjxrl/alive/{me}", str(n), allow_overwrite=True)
+                    now = time.monotonic()
+                    for i, (value, since) in list(seen.items()):
+                        current = read(i)
+                        if current == "done":  # it ended normally and waits for the others at exit
+                            del seen[i]
+                        elif current != value:
+                            seen[i] = (current, now)
+                        elif now - since > timeout:
+                            stop(f"process {i} has not answered for {timeout:g} s (killed, crashed or cut off)")
+                except Exception as e:  # noqa: BLE001 (the coordinator's process is gone)
+                    first = str(e).strip().splitlines()[0][:160] if str(e).strip() else type(e).__name__
+                    stop(f"the coordinator (process 0) no longer answers ({first})")
             time.sleep(1.0)
 
+    def done() -> None:  # at exit, before JAX's own shutdown (atexit runs the later registered first)
+        with lock:
+            finished.append(True)
+            try:
+                client.key_value_set(f"mjxrl/alive/{me}", "done", allow_overwrite=True)
+            except Exception:  # noqa: BLE001 (the coordinator has already gone: nothing to tell)
+                pass
+
+    atexit.register(done)
     threading.Thread(target=beat, name="mjxrl-heartbeat", daemon=True).start()
 
 

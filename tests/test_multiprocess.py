@@ -1,0 +1,140 @@
+"""One run over several processes on JAX's distributed runtime, as the README starts it: two processes on
+localhost (`MJXRL_DISTRIBUTED=1`, the coordinator's address, the count and the id), each with one or two
+CPU devices. The run must compute what the one-process run computes, write its files once, resume on
+another process count, and end in one line when a process dies."""
+
+import csv
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import TINY_OMNI
+
+ROOT = Path(__file__).resolve().parents[1]
+COMPARED = ("approx_kl", "policy_loss", "value_loss", "entropy", "return", "dist_err")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def launch(words: list[str], processes: int = 2, devices_each: int = 1, timeout: str = "20") -> list:
+    """`python -m mjxrl.train WORDS` as `processes` processes of one run (Popen objects, output piped)."""
+    port = free_port()
+    out = []
+    for i in range(processes):
+        env = {
+            **os.environ,
+            "MJXRL_DISTRIBUTED": "1",
+            "JAX_COORDINATOR_ADDRESS": f"127.0.0.1:{port}",
+            "JAX_NUM_PROCESSES": str(processes),
+            "JAX_PROCESS_ID": str(i),
+            "MJXRL_DISTRIBUTED_TIMEOUT": timeout,
+            "XLA_FLAGS": f"--xla_force_host_platform_device_count={devices_each}",
+        }
+        out.append(
+            subprocess.Popen(
+                [sys.executable, "-m", "mjxrl.train", *words],
+                cwd=ROOT,
+                env=env,
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
+        )
+    return out
+
+
+def finish(procs: list, timeout: float = 600) -> list[tuple[int, str]]:
+    results = []
+    for p in procs:
+        _, err = p.communicate(timeout=timeout)
+        results.append((p.returncode, err))
+    return results
+
+
+def rows(run_dir: Path) -> list[dict]:
+    with (run_dir / "metrics.csv").open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def assert_same_training(a: Path, b: Path) -> None:
+    ra, rb = rows(a), rows(b)
+    assert [r["env_steps"] for r in ra] == [r["env_steps"] for r in rb]
+    for x, y in zip(ra, rb, strict=True):
+        for k in COMPARED:
+            np.testing.assert_allclose(float(y[k]), float(x[k]), rtol=1e-3, atol=1e-5, err_msg=k)
+
+
+@pytest.mark.slow
+def test_two_processes_train_what_one_process_trains_write_it_once_and_resume_on_one(tmp_path, tiny_omni_run):
+    run_dir = tmp_path / "run"
+    results = finish(launch([*TINY_OMNI, "devices=all", "checkpoint_every=1", f"run_dir={run_dir}"]))
+    for code, err in results:
+        assert code == 0, err[-3000:]
+    assert_same_training(tiny_omni_run, run_dir)
+    for name in ("config.yaml", "train_eval.json", "report.md", "learning_curves.png"):
+        assert (run_dir / name).is_file(), name
+    assert sorted(p.name for p in (run_dir / "checkpoints").iterdir()) == ["160", "80"]
+    (_, first), (_, second) = results
+    assert "eval (4 episodes" in first and "initialising" in first
+    assert "eval (" not in second and "initialising" not in second  # process 1 says nothing of its own
+    assert "Traceback" not in first + second
+
+    # resumed by one process, as if both had been stopped after the first chunk's checkpoint
+    shutil.rmtree(run_dir / "checkpoints" / "160")
+    (run_dir / "train_eval.json").unlink()
+    words = [*TINY_OMNI, "checkpoint_every=1", f"run_dir={run_dir}", "resume=true"]
+    out = subprocess.run([sys.executable, "-m", "mjxrl.train", *words], cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "resumed from the checkpoint at 80 env steps" in out.stderr
+    assert_same_training(tiny_omni_run, run_dir)
+
+
+@pytest.mark.slow
+def test_two_processes_of_two_devices_each_train_what_one_process_trains(tmp_path, tiny_omni_run):
+    run_dir = tmp_path / "run"
+    for code, err in finish(launch([*TINY_OMNI, "devices=all", f"run_dir={run_dir}"], devices_each=2)):
+        assert code == 0, err[-3000:]
+    assert_same_training(tiny_omni_run, run_dir)
+
+
+@pytest.mark.slow
+def test_a_killed_process_ends_the_other_within_seconds_in_one_line(tmp_path):
+    words = [*TINY_OMNI[:-3], "algo.total_steps=80000", "algo.num_chunks=1000", "devices=all", f"run_dir={tmp_path}/r"]
+    procs = launch(words, timeout="10")
+    first, second = procs
+    deadline = time.monotonic() + 300
+    seen = ""
+    while not seen.startswith("steps ") and time.monotonic() < deadline:  # training has begun
+        seen = first.stderr.readline()
+    assert seen.startswith("steps "), seen
+    os.kill(second.pid, signal.SIGKILL)
+    tick = time.monotonic()
+    _, err = first.communicate(timeout=60)
+    assert time.monotonic() - tick < 30
+    assert first.returncode == 1
+    lines = [line for line in err.splitlines() if line.strip() and not line.startswith("steps ")]
+    assert len(lines) == 1 and lines[0].startswith("error: "), lines
+    assert "resume=true" in lines[0]
+
+
+def test_several_processes_refuse_what_they_cannot_split_in_one_line(tmp_path):
+    # one device of two: each process would run the whole program alone
+    for code, err in finish(launch([*TINY_OMNI, f"run_dir={tmp_path}/a"])):
+        assert code == 2, err[-2000:]
+        assert err.strip().splitlines()[-1].startswith("error: devices=1 on 2 processes"), err[-2000:]
+    # 6 envs on 4 devices
+    words = [*TINY_OMNI, "algo.num_envs=6", "algo.num_minibatches=1", "devices=all", f"run_dir={tmp_path}/b"]
+    for code, err in finish(launch(words, devices_each=2)):
+        assert code == 2, err[-2000:]
+        assert "neither is a multiple of 4" in err.strip().splitlines()[-1], err[-2000:]
