@@ -56,6 +56,18 @@ VARIANTS = {
 }
 
 
+def _summary(t: dict, distances: list[float]) -> dict:
+    """One traced move as the study's JSON keeps it."""
+    return {
+        "dist_err_cm": t["dist_err_cm"],
+        "angle_err_deg": t["angle_err_deg"],
+        "max_abs_mean": t["max_abs_mean"],
+        "last_two_cm": max(distances[-2:]),
+        "distance_to_goal_cm": distances,
+        "means": [s["mean"] for s in t["steps"]],
+    }
+
+
 def distances_cm(record: dict, name: str) -> list[float]:
     """The distance to the goal after each step of a traced primitive."""
     goal = np.array(PRIMITIVES[name])
@@ -94,17 +106,7 @@ def main() -> None:
             "success_rate": policy["success_rate"],
             "mean_dist_err_cm": round(policy["mean_dist_err"] * 100, 3),
             "mean_angle_err_deg": round(float(np.rad2deg(policy["mean_angle_err"])), 3),
-            "trace": {
-                move: {
-                    "dist_err_cm": t["dist_err_cm"],
-                    "angle_err_deg": t["angle_err_deg"],
-                    "max_abs_mean": t["max_abs_mean"],
-                    "last_two_cm": max(distances_cm(t, move)[-2:]),
-                    "distance_to_goal_cm": distances_cm(t, move),
-                    "means": [s["mean"] for s in t["steps"]],
-                }
-                for move, t in traced.items()
-            },
+            "trace": {move: _summary(t, distances_cm(t, move)) for move, t in traced.items()},
         }
         v = record["variants"][name]
         cycle = max(t["last_two_cm"] for t in v["trace"].values())

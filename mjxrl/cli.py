@@ -209,6 +209,8 @@ def help_text(doc: str, spec: type | None = None, sections: dict[str, Any] | Non
     return "\n".join(lines)
 
 
+RESUME_HINT = "resume=true continues from the newest checkpoint"  # the tail of every distributed failure's line
+
 # JAX's runtime's error logs (absl: `E1218 10:54:07.109890  32618 file.cc:289] ...`): once one comes,
 # the process is ending, and what follows is the runtime's detail (stack traces, gRPC status lines)
 _RUNTIME_ERROR = re.compile(r"^([EF]\d{4} \d\d:\d\d:\d\d\.\d+\s+\d+ \S+:\d+\]|Additional GRPC error)")
@@ -252,7 +254,7 @@ def _supervise() -> int:
         who = f"process {os.environ.get('JAX_PROCESS_ID', '?')} of {os.environ.get('JAX_NUM_PROCESSES', '?')}"
         print(
             f"error: {who}: JAX's runtime ended it (exit {code}): another process of the run failed or was "
-            "killed; resume=true continues from the newest checkpoint",
+            f"killed; {RESUME_HINT}",
             file=sys.stderr,
         )
         return 1
@@ -299,7 +301,7 @@ def main(body: Callable[[list[str]], int | None], usage: Callable[[], str], argv
         first = str(e).strip().splitlines()[0][:200] if str(e).strip() else type(e).__name__
         print(
             f"error: a step shared with the run's other processes failed ({first}); is every process "
-            "still running? resume=true continues from the newest checkpoint",
+            f"still running? {RESUME_HINT}",
             file=sys.stderr,
             flush=True,
         )

@@ -47,6 +47,14 @@ def primary() -> bool:
     return jax.process_index() == 0
 
 
+def console():
+    """The rich console on stderr that commands print their progress to: silent on every process but
+    `primary()`, so a run over several processes says each thing once."""
+    from rich.console import Console
+
+    return Console(stderr=True, quiet=not primary())
+
+
 def barrier(name: str) -> None:
     """Wait until every process reaches the barrier `name` (nothing with one process)."""
     if jax.process_count() > 1:
@@ -110,4 +118,4 @@ def shard_batch(tree, n: int):
     """Put a batch (leading axis) of planning problems or keys on `n` devices, split along that axis."""
     mesh = make_mesh(n)
     lengths = {int(np.shape(x)[0]) for x in jax.tree.leaves(tree) if np.ndim(x) >= 1}
-    return jax.device_put(tree, shardings(tree, mesh, lengths))
+    return put(tree, shardings(tree, mesh, lengths))

@@ -151,7 +151,7 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
     Returns per cell {"run_dir", "status" (finished | stopped | diverged), "env_steps", "result"
     (the train_eval.json content, None when stopped), "setup_seconds", "compile_seconds", "train_seconds",
     "evaluation_seconds"}."""
-    console = console or _console()
+    console = console or distributed.console()
     cfgs, learner = program.cfgs, program.learner
     writer = distributed.primary()  # over several processes, process 0 writes the run's files
     where = [runs.RunDir(c.run_dir) for c in cfgs]
@@ -249,11 +249,6 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
     return _outcomes(program, where, results, diverged, stopped, steps, seconds, early)
 
 
-def _console() -> Console:
-    """The progress console: stderr, silent on every process but the first of a distributed run."""
-    return Console(stderr=True, quiet=not distributed.primary())
-
-
 class _Unlogged:
     """The logger of a process that writes no files (not the first of a distributed run)."""
 
@@ -337,7 +332,7 @@ def train(
     `after(indices, outcomes)` called after each; the per-cell outcomes in the order of `cfgs`.
     Programs left when `deadline` passes (after one chunk at least) or after a program stopped are not
     started, their cells "pending"."""
-    console = console or _console()
+    console = console or distributed.console()
     for cfg in cfgs:
         runs.check_start(cfg)
     programs = build(cfgs) if programs is None else programs

@@ -19,7 +19,6 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
-from rich.console import Console
 
 from mjxrl import cli, distributed, program, runs, smoothness, video
 from mjxrl.registry import ENVS
@@ -58,7 +57,7 @@ class Progress:
     evaluation) left off: its first batch, compilation included, is in its seconds and its time left."""
 
     def __init__(self):
-        self.console, self.stage = Console(stderr=True, quiet=not distributed.primary()), None
+        self.console, self.stage = distributed.console(), None
         self.tick = self.last = time.perf_counter()
 
     def __call__(self, stage: str, done: int, total: int) -> None:

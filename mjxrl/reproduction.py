@@ -295,7 +295,7 @@ def _check_output(path: Path, root: Path, overwrite: bool) -> None:
 def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
     """Train, evaluate and tabulate every cell of the table `args.table` at `args.scale` (see the
     module's docstring); the table's record, also written to `<out>/<name>.json` and `.md`."""
-    console = console or Console(stderr=True, quiet=not distributed.primary())
+    console = console or distributed.console()
     table = load_table(args.table)
     table_name = table.get("name", Path(args.table).stem)
     todo = cells(table, table_name, args.scale, args.runs, args.rows, args.devices)

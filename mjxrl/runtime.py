@@ -124,10 +124,10 @@ def _watch(me: int, count: int, timeout: float) -> None:
     client = jax_distributed.global_state.client
     seen = {i: (None, time.monotonic()) for i in range(count) if i != me}
 
+    from mjxrl.cli import RESUME_HINT
+
     def stop(message: str) -> None:
-        sys.stderr.write(
-            f"error: process {me} of {count}: {message}; stopping (resume=true continues from the newest checkpoint)\n"
-        )
+        sys.stderr.write(f"error: process {me} of {count}: {message}; stopping ({RESUME_HINT})\n")
         sys.stderr.flush()
         os._exit(1)
 
