@@ -202,7 +202,8 @@ class Protocol(NamedTuple):
 
     evaluate:     (env, act, settings, progress) -> dict of JSON figures; `act(obs [B, D]) -> [B, A]`
                   is the deterministic policy, `settings` the evaluate command's keys (seed, runs, ...),
-                  `progress(stage, done, total)` a callback for long work (may be None).
+                  `progress(stage, done, total)` a callback for long work (may be None): done 0 before a
+                  stage's first batch, then after each.
     video_starts: (env, settings, k) -> a batched State of `k` episodes to render.
     evaluate_lanes: optional, (env, policy, states, values, settings, progress) -> one `evaluate` dict
                   per lane: the cells of one program at once, `policy(state, obs)` with `states` and

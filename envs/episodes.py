@@ -60,6 +60,8 @@ def evaluate(env: Env, policy: Policy, key: jax.Array, num_episodes: int) -> dic
 
 def _generic_evaluate(env, act, settings, progress=None) -> dict:
     """`settings.runs` fresh episodes from `settings.seed`: the mean of every episode metric."""
+    if progress is not None:
+        progress("episodes", 0, settings.runs)
     final = jax.device_get(
         jax.jit(lambda k: evaluate(env, lambda obs, _: act(obs), k, settings.runs))(jax.random.PRNGKey(settings.seed))
     )

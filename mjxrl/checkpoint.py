@@ -21,8 +21,16 @@ class Checkpointer:
     checkpoint only once it is complete, so a crash mid-save leaves the previous ones intact.
     """
 
-    def __init__(self, directory: Path, keep: int = 2, create: bool = True):
-        options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=create)
+    def __init__(self, directory: Path, keep: int = 2, create: bool = True, alone: bool = False):
+        """`alone`: this process reads by itself, its peers (over several processes) doing other work; a
+        run's training saves and restores with every process."""
+        extra = {}
+        if alone and jax.process_count() > 1:
+            me = jax.process_index()
+            extra["multiprocessing_options"] = ocp.options.MultiprocessingOptions(
+                primary_host=me, active_processes={me}, barrier_sync_key_prefix=f"mjxrl-alone-{me}"
+            )
+        options = ocp.CheckpointManagerOptions(max_to_keep=keep, create=create, **extra)
         self.directory = Path(directory).absolute()
         self._manager = ocp.CheckpointManager(self.directory, options=options, item_names=("state", "meta"))
 

@@ -17,7 +17,8 @@ from pathlib import Path
 from rich.console import Console
 
 from mjxrl import cli, report, runs, runtime
-from mjxrl.evaluation import EvaluateArgs, Progress, describe, evaluate_run
+from mjxrl.evaluation import EvaluateArgs, describe, evaluate_run, stages
+from mjxrl.progress import Progress, Rates
 from planners.sampling import PlannerConfig
 
 
@@ -34,8 +35,14 @@ def _main(argv: list[str]) -> int:
     json_path = _output(args)
     cfg = runs.read_config(args.run)  # refuse a missing or foreign directory before saying anything
     console = Console(stderr=True)
-    console.print(f"evaluating {args.run}: {describe(args, cfg.env_name)} ...", highlight=False)
-    result = evaluate_run(args, sections["planner"], Progress())
+    rates = Rates()
+    console.print(f"evaluating {args.run}: {describe(args, cfg.env_name, rates)} ...", highlight=False, soft_wrap=True)
+    progress = Progress(rates.estimate(stages(args, cfg.env_name))[1])
+    try:
+        result = evaluate_run(args, sections["planner"], progress)
+    finally:
+        progress.close()
+    rates.record(progress.finished)
     report.write_evaluation(args.run, result, json_path)
     if "primitives" in result:
         figures = f"success {result['success_rate']:.3f} over {len(result['primitives'])} primitives"

@@ -20,9 +20,11 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 
-from mjxrl import cli, distributed, program, runs, smoothness, video
+from mjxrl import cli, program, runs, smoothness, video
+from mjxrl.progress import Rates, duration
 from mjxrl.registry import ENVS
-from planners.sampling import PLANNERS, PlannerConfig
+from planners.sampling import PLANNERS, PlannerConfig, batches
+from robots.omni import PRIMITIVES
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,6 +40,7 @@ class EvaluateArgs:
     batch: int = 5000  # episodes per compiled call
     video: bool = False  # render video_episodes GIFs into DIR/videos/
     video_episodes: int = 2
+    plan_memory_gb: float | None = None  # a planning call's memory (default: 4 on a CPU, half an accelerator's)
     out: Path | None = None  # the evaluation's JSON (default DIR/evaluation.json; .md beside)
     overwrite: bool = False  # replace an existing evaluation file
 
@@ -45,33 +48,30 @@ class EvaluateArgs:
         for name in ("n_configs", "repeats", "safety_configs", "batch", "runs", "video_episodes"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.plan_memory_gb is not None and not self.plan_memory_gb > 0:
+            raise ValueError(f"plan_memory_gb must be > 0 (GB), got {self.plan_memory_gb}")
         unknown = [p for p in self.planners if p not in PLANNERS]
         if unknown:
             raise ValueError(f"planners must be 'none' or some of {', '.join(PLANNERS)}, got {unknown[0]!r}")
 
 
-class Progress:
-    """One line per batch on stderr: the stage, its count, its seconds and the time left.
-
-    Reports come at the end of a batch, so a stage's clock starts where the previous report (or the
-    evaluation) left off: its first batch, compilation included, is in its seconds and its time left."""
-
-    def __init__(self):
-        self.console, self.stage = distributed.console(), None
-        self.tick = self.last = time.perf_counter()
-
-    def __call__(self, stage: str, done: int, total: int) -> None:
-        now = time.perf_counter()
-        if stage != self.stage:
-            self.stage, self.tick = stage, self.last
-        self.last = now
-        elapsed = now - self.tick
-        left = elapsed / max(done, 1) * (total - done)
-        self.console.print(f"  {stage}: {done:,}/{total:,} ({elapsed:.0f} s, about {left:.0f} s left)", highlight=False)
+def stages(args: EvaluateArgs, env_name: str) -> list[tuple[str, int]]:
+    """The stages an evaluation of a run of `env_name` goes through, with their units (episodes,
+    planning problems): the names its progress lines and `mjxrl.progress.Rates` use."""
+    entry = ENVS.get(env_name)
+    if entry.evaluation.name == "safety":
+        out = [("rho_find episodes", args.n_configs * args.repeats), ("rho_collide episodes", args.safety_configs)]
+        if entry.problems is not None:
+            out += [(f"{p} planning", args.n_configs) for p in args.planners]
+        return out
+    if entry.evaluation.name == "primitives":
+        return [("primitive episodes", args.runs * len(PRIMITIVES))]  # every primitive (an env's default)
+    return [("episodes", args.runs)]
 
 
-def describe(args: EvaluateArgs, env_name: str) -> str:
-    """What an evaluation of a run of `env_name` will do, said before it starts (it can take minutes)."""
+def describe(args: EvaluateArgs, env_name: str, rates: Rates | None = None) -> str:
+    """What an evaluation of a run of `env_name` will do and roughly what it costs, said before it starts
+    (it can take minutes): its work, the time from `rates` (`mjxrl.progress.Rates`), the memory."""
     entry = ENVS.get(env_name)
     if entry.evaluation.name == "safety":
         work = f"{args.n_configs} configurations x {args.repeats} runs (rho_find), {args.safety_configs} (rho_collide)"
@@ -81,7 +81,13 @@ def describe(args: EvaluateArgs, env_name: str) -> str:
         work = f"{args.runs} runs of each primitive"
     else:
         work = f"{args.runs} episodes"
-    return f"{work}, in batches of {args.batch}"
+    work += f", in batches of {args.batch}"
+    total, _, source = (rates or Rates()).estimate(stages(args, env_name))
+    cost = f"about {duration(total)} ({source})" if total is not None else "time not known yet on this device"
+    if args.planners and entry.problems is not None:
+        budget = batches.budget_bytes(args.plan_memory_gb) / batches.GIB
+        cost += f"; planning in calls of at most {budget:.0f} GB (plan_memory_gb), the process's peak a few GB above"
+    return f"{work}; {cost}"
 
 
 def evaluate_run(
@@ -145,7 +151,7 @@ def _finish(result: dict, run, entry, settings, act, planner, progress, plans, t
     if settings.planners and entry.problems is not None:
         cfg = dataclasses.replace(planner or PlannerConfig(), distance_threshold=env.config.distance_threshold)
         result["smoothness"] = smoothness.compare(
-            env, entry.problems, result, settings.planners, cfg, settings.seed, progress, plans
+            env, entry.problems, result, settings.planners, cfg, settings.seed, progress, plans, settings.plan_memory_gb
         )
     if settings.video:
         starts = entry.evaluation.video_starts(env, settings, settings.video_episodes)

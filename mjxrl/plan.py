@@ -4,8 +4,10 @@
     python -m mjxrl.plan panda planner=rrtc env=panda_cuboid n=64
     python -m mjxrl.plan panda planner=prm problems=problems.json out=result.json planner.roadmap_nodes=512
 
-Solves a batch of Panda reach problems in one compiled call and prints, per planner, the success
-rate, the time per problem and the median path length, then one JSON object as the last line.
+Solves a batch of Panda reach problems in one compiled call (in equal batches where one call would
+need more than memory_gb; 4 GB on a CPU by default) and prints, per planner, the success rate, the
+time per problem and the median path length, then one JSON object as the last line. What it will
+cost is said first; progress lines on stderr move every few seconds.
 
 Problems files: see `mjxrl.planning` (`out` files hold their problems in that form, so a batch can be
 solved again).

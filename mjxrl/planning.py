@@ -1,5 +1,5 @@
 """Batched planning for the command line (`python -m mjxrl.plan`): Panda problems from an env or a
-file, solved by the sampling planners in one compiled call; value iteration on a grid map.
+file, solved by the sampling planners in one compiled call (batches where memory asks); value iteration on a grid map.
 
 Problems files: {"problems": [{"start": [7], "target": [3], "boxes": [[cx, cy, cz, hx, hy, hz], ...],
 "spheres": [[x, y, z, r], ...], "capsules": [[ax, ay, az, bx, by, bz, r], ...], "floor": z or null}, ...]}
@@ -17,9 +17,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxrl import cli
+from mjxrl.progress import Progress, Rates, duration
 from mjxrl.registry import ENVS
 from planners import grid_vi, maps
-from planners.sampling import PLANNERS, PlannerConfig, env_problems, make_problem, solve
+from planners.sampling import PLANNERS, PlannerConfig, batches, env_problems, make_problem
 from robots import collision
 
 
@@ -31,6 +32,7 @@ class PandaArgs:
     seed: int = 0
     problems: Path | None = None  # a JSON file of problems instead (see above)
     out: Path | None = None  # write problems, per-problem results and paths as JSON
+    memory_gb: float | None = None  # a compiled call's memory (default: 4 on a CPU, half an accelerator's)
 
     def __post_init__(self):
         unknown = [p for p in self.planner if p not in PLANNERS]
@@ -38,6 +40,8 @@ class PandaArgs:
             raise ValueError(f"planner must be one or more of {', '.join(PLANNERS)}, got {','.join(self.planner)!r}")
         if self.n <= 0:
             raise ValueError(f"n must be > 0, got {self.n}")
+        if self.memory_gb is not None and not self.memory_gb > 0:
+            raise ValueError(f"memory_gb must be > 0 (GB), got {self.memory_gb}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -192,8 +196,9 @@ def grid(args: GridArgs, cfg: grid_vi.GridConfig) -> dict:
 
 def panda(args: PandaArgs, cfg: PlannerConfig) -> dict:
     """A batch of Panda problems (random ones of `args.env`, or `args.problems`) solved by each planner
-    of `args.planner` in one compiled call: a line per planner on stdout, the record (and with
-    `args.out` the problems, paths and per-problem figures in that file)."""
+    of `args.planner`, in one compiled call where it fits `args.memory_gb` (else in equal batches that
+    do, `planners.sampling.batches`): the cost said first, progress on stderr, a line per planner on
+    stdout, the record (and with `args.out` the problems, paths and per-problem figures in that file)."""
     if args.problems:
         problems = load_problems(args.problems, cfg, args.seed)
     else:
@@ -203,27 +208,45 @@ def panda(args: PandaArgs, cfg: PlannerConfig) -> dict:
         problems = env_problems(env, jax.random.split(key_problems, n), jax.random.split(key_starts, n), cfg)
     n = problems.start.shape[0]
     keys = jax.random.split(jax.random.PRNGKey(args.seed + 1), n)
+    budget, rates = batches.budget_bytes(args.memory_gb), Rates()
+    stages = [(f"{name} planning", n) for name in args.planner]
+    total, each, source = rates.estimate(stages)
+    cost = f"about {duration(total)} ({source})" if total is not None else "time not known yet on this device"
+    print(
+        f"planning {n} problems with {', '.join(args.planner)}: {cost}; calls of at most "
+        f"{budget / batches.GIB:.1f} GB (memory_gb) ...",
+        file=sys.stderr,
+    )
+    progress = Progress(each)
     report, per_problem = {}, {}
-    for name in args.planner:
-        tick = time.perf_counter()
-        compiled = solve.lower(name, problems, keys, cfg).compile()
-        compile_s = time.perf_counter() - tick
-        tick = time.perf_counter()
-        result = jax.block_until_ready(compiled(problems, keys))
-        seconds = time.perf_counter() - tick
-        report[name] = dict(summary(result, seconds, n), compile_seconds=round(compile_s, 2))
-        r = report[name]
-        jd = f"{r['median_jd']:.3f}" if r["median_jd"] is not None else "-"
-        print(
-            f"{name:>8}: success {r['success_rate']:.3f}  {r['ms_per_problem']:.2f} ms/problem  "
-            f"{r['problems_per_second']:.0f} problems/s  median JD {jd} rad  (compile {compile_s:.1f} s)"
-        )
-        per_problem[name] = {
-            "success": np.asarray(result.success).tolist(),
-            "jd": [None if not np.isfinite(x) else float(x) for x in np.asarray(result.jd)],
-            "cd": [None if not np.isfinite(x) else float(x) for x in np.asarray(result.cd)],
-            "paths": [np.asarray(result.path[i, : int(result.length[i])]).tolist() for i in range(n)],
-        }
+    try:
+        for name in args.planner:
+            result, fitted, seconds = batches.solve_batches(
+                name, problems, keys, cfg, budget, progress=lambda d, t, name=name: progress(f"{name} planning", d, t)
+            )
+            calls = -(-n // fitted.size)
+            report[name] = dict(
+                summary(result, seconds, n),
+                compile_seconds=round(fitted.compile_seconds, 2),
+                batch=fitted.size,
+                call_gb=round(fitted.bytes / batches.GIB, 3),
+            )
+            r = report[name]
+            jd = f"{r['median_jd']:.3f}" if r["median_jd"] is not None else "-"
+            print(
+                f"{name:>8}: success {r['success_rate']:.3f}  {r['ms_per_problem']:.2f} ms/problem  "
+                f"{r['problems_per_second']:.0f} problems/s  median JD {jd} rad  (compile "
+                f"{fitted.compile_seconds:.1f} s; {calls} call(s) of {fitted.size}, {r['call_gb']:.2f} GB each)"
+            )
+            per_problem[name] = {
+                "success": np.asarray(result.success).tolist(),
+                "jd": [None if not np.isfinite(x) else float(x) for x in np.asarray(result.jd)],
+                "cd": [None if not np.isfinite(x) else float(x) for x in np.asarray(result.cd)],
+                "paths": [np.asarray(result.path[i, : int(result.length[i])]).tolist() for i in range(n)],
+            }
+    finally:
+        progress.close()
+    rates.record(progress.finished)
     record = {"planners": report, "problems": n, "config": dataclasses.asdict(cfg)}
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)

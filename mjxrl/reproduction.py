@@ -225,13 +225,17 @@ def _curves(record: dict, path: Path) -> None:
 
 def _evaluate(cells: list[Cell], rows: list[dict], planners: tuple, settings: dict, plans: Path) -> None:
     """Evaluate `cells` (those of one program: one compiled call for all, `evaluation.evaluate_runs`),
-    the planners' paths kept in `plans` for every other cell and a continued table."""
+    the planners' paths kept in `plans` for every other cell and a continued table. Over several
+    processes each evaluates every P-th cell on its own devices and writes their files; once all
+    have, every process reads every cell's evaluation back."""
     e_args = evaluation.EvaluateArgs(run=Path("."), planners=planners, **settings)
-    results = evaluation.evaluate_runs([c.cfg.run_dir for c in cells], e_args, plans=plans)
-    for cell, row, result in zip(cells, rows, results, strict=True):
-        if distributed.primary():  # every process evaluates alike; one writes
-            report.write_evaluation(cell.cfg.run_dir, result)
-        row["evaluation"] = _brief(result)
+    mine = cells[jax.process_index() :: jax.process_count()]
+    results = evaluation.evaluate_runs([c.cfg.run_dir for c in mine], e_args, plans=plans) if mine else []
+    for cell, result in zip(mine, results, strict=True):
+        report.write_evaluation(cell.cfg.run_dir, result)
+    distributed.barrier(f"mjxrl: cells evaluated from {cells[0].cfg.run_dir}")
+    for cell, row in zip(cells, rows, strict=True):
+        row["evaluation"] = _brief(json.loads(runs.RunDir(cell.cfg.run_dir).evaluation.read_text()))
         if row["status"] != "diverged":
             row["status"] = "evaluated"
 

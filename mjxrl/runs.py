@@ -190,7 +190,8 @@ def load(run_dir: Path, seed_index: int = 0) -> Run:
     if not 0 <= seed_index < cfg.run.seeds:
         raise UsageError(f"seed_index must be in [0, {cfg.run.seeds}), got {seed_index}")
     env, learner = build(cfg, check=False)  # it was checked before it trained
-    checkpointer = Checkpointer(RunDir(run_dir).checkpoints, keep=cfg.run.keep_checkpoints, create=False)
+    # read by this process alone: over several processes, each loads the runs it evaluates
+    checkpointer = Checkpointer(RunDir(run_dir).checkpoints, keep=cfg.run.keep_checkpoints, create=False, alone=True)
     try:
         restored = checkpointer.restore(template(learner, cfg.run.seeds))
     finally:

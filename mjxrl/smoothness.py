@@ -17,15 +17,28 @@ import jax
 import numpy as np
 
 from envs.panda.evaluation import configuration_keys, nan_none
-from mjxrl import distributed
-from planners.sampling import PlannerConfig, solve
+from planners.sampling import PlannerConfig, batches
 
-PLAN_BATCH = 256  # planning problems per compiled call (PRM needs about 3 GB for 256)
+KEY_BLOCK = 256  # planning problems and keys are made in blocks of this many configurations
+PLAN_BATCH = 256  # planning problems a compiled call at most (fewer where XLA says they need more memory)
 FIELDS = ("jd", "cd", "success")
 
 
-def _solved(name: str, problems, keys, cfg: PlannerConfig, plans) -> dict:
-    """`solve`'s path lengths and successes of one batch, from `plans` (a directory) where it holds them."""
+def _problems(env, problems_fn, problem_keys, start_keys, cfg: PlannerConfig):
+    """(problems, planning keys) of every configuration, made KEY_BLOCK at a time: the IK goal sets'
+    order among near-equal errors depends on the batch they were computed in, so the blocks keep every
+    configuration's problem and key (hence its paths) whatever batches the planners then solve."""
+    n, parts = problem_keys.shape[0], []
+    for lo in range(0, n, KEY_BLOCK):
+        hi = min(n, lo + KEY_BLOCK)
+        problems = problems_fn(env, problem_keys[lo:hi], start_keys[lo:hi], cfg)
+        parts.append((problems, jax.random.split(jax.random.fold_in(problem_keys[0], lo), hi - lo)))
+    return jax.tree.map(lambda *xs: jax.numpy.concatenate(xs), *parts)
+
+
+def _solved(name: str, problems, keys, cfg: PlannerConfig, plans, budget: int, progress) -> dict:
+    """`solve`'s path lengths and successes of every problem, from `plans` (a directory) where it holds
+    them, else solved in batches that fit `budget` bytes (`planners.sampling.batches`)."""
     path = None
     if plans is not None:
         digest = hashlib.sha256(f"{name} {cfg!r}".encode())
@@ -35,41 +48,45 @@ def _solved(name: str, problems, keys, cfg: PlannerConfig, plans) -> dict:
         if path.is_file():
             with np.load(path) as f:
                 return {k: f[k] for k in FIELDS}
-    result = jax.device_get(solve(name, problems, keys, cfg))
+    report = None if progress is None else (lambda done, total: progress(f"{name} planning", done, total))
+    result, _, _ = batches.solve_batches(name, problems, keys, cfg, budget, PLAN_BATCH, report)
     out = {k: np.asarray(getattr(result, k)) for k in FIELDS}
-    if path is not None and distributed.primary():  # over several processes, process 0 keeps them
+    if path is not None:  # over several processes, whichever solved them (each its own cells)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(".tmp.npz")
+        tmp = path.with_suffix(f".tmp{jax.process_index()}.npz")
         np.savez(tmp, **out)
         tmp.replace(path)
     return out
 
 
 def compare(
-    env, problems_fn, result: dict, names: tuple[str, ...], cfg: PlannerConfig, seed: int, progress=None, plans=None
+    env,
+    problems_fn,
+    result: dict,
+    names: tuple[str, ...],
+    cfg: PlannerConfig,
+    seed: int,
+    progress=None,
+    plans=None,
+    memory_gb: float | None = None,
 ):
     """rho_joint and rho_cartesian of the evaluated policy (`result`, from the Panda protocol) against
     the planners `names`; their per-configuration path lengths are added to `result["per_config"]`.
 
-    `plans`: a directory of solved batches, keyed by the problems themselves, the planner and its
+    `plans`: a directory of solved problems, keyed by the problems themselves, the planner and its
     settings: the cells of a table that see the same configurations (every cell of a scene and speed)
-    solve them once, and a continued table reads them back."""
+    solve them once, and a continued table reads them back. `memory_gb`: a planning call's memory
+    (`batches.budget_bytes`: 4 GiB on a CPU, half an accelerator's by default)."""
     n, r = result["n_configs"], result["repeats"]
     problem_keys, start_keys = configuration_keys(seed, n, r)
-    start_keys = start_keys[::r]
+    if progress is not None and names:  # the goal sets' IK counts in the first planner's time
+        progress(f"{names[0]} planning", 0, n)
+    problems, keys = _problems(env, problems_fn, problem_keys, start_keys[::r], cfg)
     model_jd = np.array([np.nan if v is None else v for v in result["per_config"]["mean_jd"]])
     model_cd = np.array([np.nan if v is None else v for v in result["per_config"]["mean_cd"]])
-    solved, tick = {}, time.perf_counter()
+    solved, tick, budget = {}, time.perf_counter(), batches.budget_bytes(memory_gb)
     for name in names:
-        parts = []
-        for lo in range(0, n, PLAN_BATCH):
-            hi = min(n, lo + PLAN_BATCH)
-            problems = problems_fn(env, problem_keys[lo:hi], start_keys[lo:hi], cfg)
-            keys = jax.random.split(jax.random.fold_in(problem_keys[0], lo), hi - lo)
-            parts.append(_solved(name, problems, keys, cfg, plans))
-            if progress is not None:
-                progress(f"{name} planning", hi, n)
-        solved[name] = {k: np.concatenate([p[k] for p in parts]) for k in FIELDS}
+        solved[name] = _solved(name, problems, keys, cfg, plans, budget, progress)
         result["per_config"][f"{name}_jd"] = nan_none(solved[name]["jd"])
         result["per_config"][f"{name}_cd"] = nan_none(solved[name]["cd"])
     both = np.isfinite(model_jd) & np.all([np.isfinite(p["jd"]) for p in solved.values()], axis=0)

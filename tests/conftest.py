@@ -20,6 +20,8 @@ from mjxrl import runtime
 if "PYTEST_XDIST_WORKER" not in os.environ:
     os.environ["MJXRL_CACHE_DIR"] = tempfile.mkdtemp(prefix="mjxrl-test-cache-")
     atexit.register(shutil.rmtree, os.environ["MJXRL_CACHE_DIR"], True)
+    # the commands' measured rates (`mjxrl.progress.Rates`) there too, never in the user's ~/.cache
+    os.environ["MJXRL_RATES"] = os.path.join(os.environ["MJXRL_CACHE_DIR"], "rates.json")
 runtime.configure()  # the commands' settings: XLA CPU flags, full float32 matmuls, that cache
 from envs.panda.reach import PandaReach, ReachConfig  # noqa: E402
 

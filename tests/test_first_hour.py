@@ -7,6 +7,7 @@ import math
 import re
 import subprocess
 import sys
+import time
 import tomllib
 from pathlib import Path
 
@@ -20,7 +21,7 @@ from agents import rollout
 from envs.brax_env import BraxConfig, BraxEnv
 from envs.omni.primitive import OmniPrimitive, PrimitiveConfig
 from envs.panda.reach import PandaReach, ReachConfig
-from mjxrl import cli, config, curves, driver, evaluate, logger, navigate, navigation, plan, plot, runs, train
+from mjxrl import cli, config, curves, driver, evaluate, logger, navigate, navigation, plan, plot, progress, runs, train
 from planners import grid_vi, maps
 from robots import omni
 
@@ -163,6 +164,44 @@ def test_progress_says_compiling_then_a_rate_and_an_eta_in_80_columns(capsys):
     assert max(len(line) for line in lines) <= 80
 
 
+def test_stage_lines_move_while_a_batch_runs_and_never_say_no_time_left(capsys):
+    """A batch of 0.5 s under a beat of 0.1 s: lines while it runs, the time left from the estimate
+    (floored at 1 s while work remains), then from the batches after the first; the stage's size and
+    seconds kept for the rates."""
+    p = progress.Progress({"prm planning": 0.3}, every=0.1)
+    p("prm planning", 0, 6)
+    time.sleep(0.55)
+    p("prm planning", 2, 6)
+    time.sleep(0.3)
+    p("prm planning", 4, 6)
+    time.sleep(0.35)
+    p("prm planning", 6, 6)
+    p.close()
+    lines = capsys.readouterr().err.splitlines()
+    assert len(lines) >= 8, lines
+    assert all(line.startswith("  prm planning: ") for line in lines)
+    assert lines[-1].endswith("done)") and sum("done" in line for line in lines) == 1
+    assert all("left" in line and " 0 s left" not in line for line in lines[:-1]), lines
+    assert sum(line.startswith("  prm planning: 0/6 ") for line in lines) >= 4  # the first batch's beats
+    units, seconds = p.finished["prm planning"]
+    assert units == 6 and 1.1 <= seconds < 3.0
+
+
+def test_rates_fit_a_line_through_the_sizes_seen_and_start_from_the_cpus(tmp_path):
+    rates = progress.Rates(tmp_path / "rates.json")
+    total, each, source = rates.estimate([("prm planning", 500), ("rho_find episodes", 5000)])
+    fixed, per = progress.CPU_RATES["prm planning"]
+    assert source == "a 2-core CPU's rates" and each["prm planning"] == pytest.approx(fixed + 500 * per)
+    assert total == pytest.approx(sum(each.values()))
+    rates.record({"x": (10, 12.0)})
+    rates.record({"x": (100, 30.0)})  # fixed 10 s, 0.2 s a unit
+    total, each, source = rates.estimate([("x", 1000)])
+    assert total == pytest.approx(210.0) and source == "the last runs on this machine"
+    assert rates.estimate([("x", 10), ("never seen", 3)])[0] is None  # a stage without a rate: no total
+    (tmp_path / "rates.json").write_text("{not json")
+    assert rates.estimate([("prm planning", 500)])[0] == pytest.approx(fixed + 500 * per)
+
+
 def test_evaluate_reports_its_stages_and_counts_the_planners_in_its_time(tiny_panda_run, capsys):
     out = tiny_panda_run / "eval" / "first.json"
     args = ["n_configs=6", "repeats=2", "safety_configs=6", "seed_index=0", "batch=8", "planners=rrt,prm"]
@@ -170,6 +209,7 @@ def test_evaluate_reports_its_stages_and_counts_the_planners_in_its_time(tiny_pa
     args += ["planner.shortcut_tries=8", "planner.ik_seeds=8", "planner.goals=2", "planner.path_capacity=32"]
     assert evaluate.main([f"run={tiny_panda_run}", *args, f"out={out}"]) == 0
     err = capsys.readouterr().err
+    assert re.search(r"\(smoothness\), in batches of 8; about [\d.]+ (s|min) \(", " ".join(err.split())), err
     for stage in ("rho_find episodes: 8/12", "rho_find episodes: 12/12", "rho_collide episodes: 6/6"):
         assert stage in err, err
     assert "rrt planning: 6/6" in err and "prm planning: 6/6" in err, err

@@ -4,6 +4,7 @@ CPU devices. The run must compute what the one-process run computes, write its f
 another process count, and end in one line when a process dies."""
 
 import csv
+import json
 import os
 import shutil
 import signal
@@ -27,8 +28,10 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def launch(words: list[str], processes: int = 2, devices_each: int = 1, timeout: str = "20") -> list:
-    """`python -m mjxrl.train WORDS` as `processes` processes of one run (Popen objects, output piped)."""
+def launch(
+    words: list[str], processes: int = 2, devices_each: int = 1, timeout: str = "20", command: str = "mjxrl.train"
+) -> list:
+    """`python -m COMMAND WORDS` as `processes` processes of one run (Popen objects, output piped)."""
     port = free_port()
     out = []
     for i in range(processes):
@@ -43,7 +46,7 @@ def launch(words: list[str], processes: int = 2, devices_each: int = 1, timeout:
         }
         out.append(
             subprocess.Popen(
-                [sys.executable, "-m", "mjxrl.train", *words],
+                [sys.executable, "-m", command, *words],
                 cwd=ROOT,
                 env=env,
                 stdout=subprocess.PIPE,
@@ -106,6 +109,46 @@ def test_two_processes_of_two_devices_each_train_what_one_process_trains(tmp_pat
     for code, err in finish(launch([*TINY_OMNI, "devices=all", f"run_dir={run_dir}"], devices_each=2)):
         assert code == 0, err[-3000:]
     assert_same_training(tiny_omni_run, run_dir)
+
+
+TWO_CELLS = """
+name: two_cells
+envs: [omni_primitive]
+algos: [ppo]
+seeds: [0, 1]
+rows:
+  ours: []
+scales:
+  smoke:
+    train: [{train}]
+    evaluate: {{runs: 2}}
+"""
+
+
+@pytest.mark.slow
+def test_a_table_over_two_processes_splits_its_cells_and_each_evaluates_as_alone(tmp_path):
+    """Two cells (seeds 0 and 1, the lanes of one program) on two processes of one device each: a lane
+    a device in training, a cell a process in the evaluation; the table written once, and every cell's
+    evaluation the one `python -m mjxrl.evaluate` gives the cell alone."""
+    from mjxrl import evaluate
+
+    table = tmp_path / "two_cells.yaml"
+    table.write_text(TWO_CELLS.format(train=", ".join(TINY_OMNI[2:])))
+    words = [f"table={table}", "scale=smoke", f"runs={tmp_path / 'runs'}", f"out={tmp_path / 'out'}", "devices=all"]
+    (code0, first), (code1, second) = finish(launch(words, command="mjxrl.reproduce"))
+    assert code0 == 0 and code1 == 0, first[-3000:] + second[-3000:]
+    assert "Traceback" not in first + second
+    assert "2/2 cells evaluated" in first and "cells evaluated" not in second  # process 1 says nothing
+    record = json.loads((tmp_path / "out" / "two_cells_smoke.json").read_text())
+    assert [c["status"] for c in record["cells"]] == ["evaluated", "evaluated"]
+    cells = tmp_path / "runs" / "two_cells" / "smoke" / "omni_primitive" / "ppo" / "ours"
+    for seed in (0, 1):
+        cell = cells / f"seed{seed}"
+        assert json.loads((cell / "train_eval.json").read_text())["cells_in_program"] == 2
+        alone = tmp_path / f"alone{seed}.json"
+        assert evaluate.main([f"run={cell}", "runs=2", f"out={alone}"]) == 0
+        split, mine = json.loads((cell / "evaluation.json").read_text()), json.loads(alone.read_text())
+        assert split["primitives"] == mine["primitives"] and split["success_rate"] == mine["success_rate"]
 
 
 @pytest.mark.slow

@@ -11,7 +11,7 @@ from scipy.sparse import csgraph
 
 from mjxrl import plan
 from mjxrl.planning import reach_env
-from planners.sampling import PlannerConfig, dense_path_free, env_problems, solve
+from planners.sampling import PlannerConfig, batches, dense_path_free, env_problems, solve
 from robots import collision, panda
 
 # small enough for the CPU; the poles scene makes some problems need a way round
@@ -146,3 +146,21 @@ def test_plan_cli(tmp_path, capsys, results):
         assert plan.main(bad) == 2
         err = capsys.readouterr().err.strip()
         assert err.startswith("error: ") and len(err.splitlines()) == 1, err
+
+
+def test_batches_fitted_to_a_memory_budget_give_the_one_call_results(problems, results):
+    """A budget under the whole batch's memory (XLA's analysis) splits it into equal calls; every
+    problem's result is the one-call result."""
+    keys = jax.random.split(jax.random.PRNGKey(5), N)
+    whole = batches.fit("rrtc", problems, keys, CFG, budget=2**40)
+    assert whole.size == N and whole.bytes > 0
+    seen = []
+    out, fitted, seconds = batches.solve_batches(
+        "rrtc", problems, keys, CFG, budget=int(whole.bytes / 2.5), progress=lambda d, t: seen.append((d, t))
+    )
+    assert fitted.size == 2 and fitted.bytes <= whole.bytes / 2.5 and seconds > 0
+    assert seen == [(0, N), (2, N), (4, N), (6, N)]
+    one = results["rrtc"]
+    np.testing.assert_array_equal(out.success, np.asarray(one.success))
+    np.testing.assert_allclose(out.jd, np.asarray(one.jd), rtol=1e-5)
+    np.testing.assert_allclose(out.path, np.asarray(one.path), atol=1e-5)

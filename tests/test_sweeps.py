@@ -142,7 +142,7 @@ def test_a_table_in_one_program_stops_continues_and_ends_as_its_cells_alone(
     def no_planning(*_):
         raise AssertionError("a solved batch was planned again")
 
-    monkeypatch.setattr(smoothness, "solve", no_planning)
+    monkeypatch.setattr(smoothness.batches, "solve_batches", no_planning)
     for cell in (ours, other):
         settings = dict(n_configs=2, repeats=2, safety_configs=2, batch=8, planners=("rrt",))
         alone = evaluation.evaluate_run(evaluation.EvaluateArgs(run=cell, **settings), plans=plans)

@@ -59,9 +59,12 @@ def table(env, act: Callable, runs: int, seed: int, payload=None) -> dict:
 
 def evaluate(env, act: Callable, settings: Any, progress=None) -> dict:
     """The table of `table` with `settings.runs` runs a primitive from `settings.seed`, and its summary."""
+    total = settings.runs * len(env.primitive_names)
+    if progress is not None:
+        progress("primitive episodes", 0, total)
     rows = table(env, act, settings.runs, settings.seed)
     if progress is not None:
-        progress("primitive episodes", settings.runs * len(rows), settings.runs * len(rows))
+        progress("primitive episodes", total, total)
     return {
         "payload_mass": env.config.payload_mass,
         "runs": settings.runs,

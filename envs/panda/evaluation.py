@@ -76,6 +76,8 @@ def run_problems(run, problems: dict, start_keys: jax.Array, size: int, progress
     runner compiles once for a whole evaluation. `axis`: the problems' episode axis (1 for lanes)."""
     n = start_keys.shape[0]
     parts = []
+    if progress is not None:
+        progress(0, n)
     for lo in range(0, n, size):
         hi = min(n, lo + size)
         index = jnp.arange(lo, lo + size) % n if hi - lo < size else jnp.arange(lo, hi)
@@ -91,7 +93,7 @@ def evaluate(env, act: Callable, settings: Any, progress=None) -> dict:
     """rho_find and rho_collide of `act(obs [B, D]) -> [B, A]`, with per-configuration figures.
 
     `settings`: seed, n_configs, repeats, safety_configs, batch. `progress(stage, done, total)` is
-    called after every batch.
+    called before the first batch (done 0) and after every batch.
     """
     n, r, m = settings.n_configs, settings.repeats, settings.safety_configs
     report = (lambda stage: lambda d, t: progress(stage, d, t)) if progress else (lambda stage: None)
