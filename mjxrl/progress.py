@@ -23,16 +23,17 @@ import numpy as np
 
 from mjxrl import distributed
 
-# (fixed seconds, seconds a unit) of each stage on a 2-core CPU (the default `evaluate` of a Panda SAC
-# run: 500 x 10 rho_find episodes, 1000 rho_collide, RRT and PRM on 500 problems at the default
-# planner settings; the fixed part is mostly compilation)
+# (fixed seconds, seconds a unit) of each stage on a 2-core CPU, from the default `evaluate` of a Panda
+# SAC run (500 x 10 rho_find episodes, 1000 rho_collide, RRT and PRM on 500 problems at the default
+# planner settings; warm: 16, 9, 53 and 383 s) with the compilation of a first run added to the fixed
+# part, and `plan panda n=256` for RRT-Connect and Lazy PRM
 CPU_RATES = {
     "rho_find episodes": (12.0, 0.0062),
     "rho_collide episodes": (0.0, 0.018),
-    "rrt planning": (25.0, 0.27),
-    "rrtc planning": (25.0, 0.27),
-    "prm planning": (25.0, 0.95),
-    "lazyprm planning": (25.0, 0.5),
+    "rrt planning": (35.0, 0.11),
+    "rrtc planning": (30.0, 0.055),
+    "prm planning": (40.0, 0.76),
+    "lazyprm planning": (30.0, 0.11),
 }
 KEPT = 8  # runs of a stage kept for its line
 

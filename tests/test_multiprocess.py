@@ -6,6 +6,7 @@ another process count, and end in one line when a process dies."""
 import csv
 import json
 import os
+import random
 import shutil
 import signal
 import socket
@@ -28,22 +29,44 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+def slurm_job_id() -> int:
+    """A SLURM job id whose coordinator port (JAX: 61440 + id % 4096) is free on this host."""
+    for job in random.sample(range(4096), 4096):
+        with socket.socket() as s:
+            try:
+                s.bind(("127.0.0.1", 61440 + job))
+            except OSError:
+                continue
+            return job
+    raise RuntimeError("no free port in 61440-65535")
+
+
 def launch(
-    words: list[str], processes: int = 2, devices_each: int = 1, timeout: str = "20", command: str = "mjxrl.train"
+    words: list[str],
+    processes: int = 2,
+    devices_each: int = 1,
+    timeout: str = "20",
+    command: str = "mjxrl.train",
+    slurm: bool = False,
 ) -> list:
-    """`python -m COMMAND WORDS` as `processes` processes of one run (Popen objects, output piped)."""
-    port = free_port()
+    """`python -m COMMAND WORDS` as `processes` processes of one run (Popen objects, output piped): with
+    the README's variables, or with those `srun` sets for its tasks on one node (`slurm`), which JAX
+    reads by itself."""
+    port, job = free_port(), slurm_job_id()
     out = []
     for i in range(processes):
         env = {
-            **os.environ,
+            **{k: v for k, v in os.environ.items() if not k.startswith(("SLURM_", "JAX_"))},
             "MJXRL_DISTRIBUTED": "1",
-            "JAX_COORDINATOR_ADDRESS": f"127.0.0.1:{port}",
-            "JAX_NUM_PROCESSES": str(processes),
-            "JAX_PROCESS_ID": str(i),
             "MJXRL_DISTRIBUTED_TIMEOUT": timeout,
             "XLA_FLAGS": f"--xla_force_host_platform_device_count={devices_each}",
         }
+        if slurm:
+            env |= {"SLURM_JOB_ID": str(job), "SLURM_STEP_NODELIST": "localhost", "SLURM_NTASKS": str(processes)}
+            env |= {"SLURM_PROCID": str(i), "SLURM_LOCALID": str(i), "SLURM_STEP_NUM_NODES": "1"}
+        else:
+            env |= {"JAX_COORDINATOR_ADDRESS": f"127.0.0.1:{port}", "JAX_NUM_PROCESSES": str(processes)}
+            env["JAX_PROCESS_ID"] = str(i)
         out.append(
             subprocess.Popen(
                 [sys.executable, "-m", command, *words],
@@ -105,8 +128,9 @@ def test_two_processes_train_what_one_process_trains_write_it_once_and_resume_on
 
 @pytest.mark.slow
 def test_two_processes_of_two_devices_each_train_what_one_process_trains(tmp_path, tiny_omni_run):
+    """Started as `srun --ntasks=2` starts them (SLURM's variables, no JAX_* ones)."""
     run_dir = tmp_path / "run"
-    for code, err in finish(launch([*TINY_OMNI, "devices=all", f"run_dir={run_dir}"], devices_each=2)):
+    for code, err in finish(launch([*TINY_OMNI, "devices=all", f"run_dir={run_dir}"], devices_each=2, slurm=True)):
         assert code == 0, err[-3000:]
     assert_same_training(tiny_omni_run, run_dir)
 
