@@ -40,7 +40,7 @@ class EvaluateArgs:
     batch: int = 5000  # episodes per compiled call
     video: bool = False  # render video_episodes GIFs into DIR/videos/
     video_episodes: int = 2
-    plan_memory_gb: float | None = None  # a planning call's memory (default: 4 on a CPU, half an accelerator's)
+    plan_memory_gb: float | None = None  # GB a planning call may use (default: 4 on a CPU, half a GPU's memory)
     out: Path | None = None  # the evaluation's JSON (default DIR/evaluation.json; .md beside)
     overwrite: bool = False  # replace an existing evaluation file
 

@@ -32,7 +32,7 @@ class PandaArgs:
     seed: int = 0
     problems: Path | None = None  # a JSON file of problems instead (see above)
     out: Path | None = None  # write problems, per-problem results and paths as JSON
-    memory_gb: float | None = None  # a compiled call's memory (default: 4 on a CPU, half an accelerator's)
+    memory_gb: float | None = None  # GB a compiled call may use (default: 4 on a CPU, half a GPU's memory)
 
     def __post_init__(self):
         unknown = [p for p in self.planner if p not in PLANNERS]

@@ -379,6 +379,10 @@ def test_args_dataclasses_reject_what_they_must(capsys):
     _one_line_error(capsys, "holds no config.yaml")
     assert evaluate.main(["run=x", "planners=astar"]) == 2
     _one_line_error(capsys, "planners must be 'none' or some of rrt, rrtc, prm, lazyprm")
+    assert evaluate.main(["run=x", "plan_memory_gb=0"]) == 2
+    _one_line_error(capsys, "plan_memory_gb must be > 0 (GB), got 0.0")
+    assert plan.main(["panda", "memory_gb=-1"]) == 2
+    _one_line_error(capsys, "memory_gb must be > 0 (GB), got -1.0")
 
 
 def test_ctrl_c_keeps_the_last_chunk_says_how_to_go_on_and_exits_130(
