@@ -36,8 +36,9 @@ def _main(argv: list[str]) -> int:
     cfg = runs.read_config(args.run)  # refuse a missing or foreign directory before saying anything
     console = Console(stderr=True)
     rates = Rates()
-    console.print(f"evaluating {args.run}: {describe(args, cfg.env_name, rates)} ...", highlight=False, soft_wrap=True)
-    progress = Progress(rates.estimate(stages(args, cfg.env_name))[1])
+    said, each = rates.forecast(stages(args, cfg.env_name))
+    console.print(f"evaluating {args.run}: {describe(args, cfg.env_name, said)} ...", highlight=False, soft_wrap=True)
+    progress = Progress(each)
     try:
         result = evaluate_run(args, sections["planner"], progress)
     finally:

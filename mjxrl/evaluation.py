@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 
 from mjxrl import cli, program, runs, smoothness, video
-from mjxrl.progress import Rates, duration
+from mjxrl.progress import Rates
 from mjxrl.registry import ENVS
 from planners.sampling import PLANNERS, PlannerConfig, batches
 from robots.omni import PRIMITIVES
@@ -69,9 +69,9 @@ def stages(args: EvaluateArgs, env_name: str) -> list[tuple[str, int]]:
     return [("episodes", args.runs)]
 
 
-def describe(args: EvaluateArgs, env_name: str, rates: Rates | None = None) -> str:
+def describe(args: EvaluateArgs, env_name: str, said: str | None = None) -> str:
     """What an evaluation of a run of `env_name` will do and roughly what it costs, said before it starts
-    (it can take minutes): its work, the time from `rates` (`mjxrl.progress.Rates`), the memory."""
+    (it can take minutes): its work, the time `said` (`mjxrl.progress.Rates.forecast`), the memory."""
     entry = ENVS.get(env_name)
     if entry.evaluation.name == "safety":
         work = f"{args.n_configs} configurations x {args.repeats} runs (rho_find), {args.safety_configs} (rho_collide)"
@@ -82,8 +82,7 @@ def describe(args: EvaluateArgs, env_name: str, rates: Rates | None = None) -> s
     else:
         work = f"{args.runs} episodes"
     work += f", in batches of {args.batch}"
-    total, _, source = (rates or Rates()).estimate(stages(args, env_name))
-    cost = f"about {duration(total)} ({source})" if total is not None else "time not known yet on this device"
+    cost = said if said is not None else Rates().forecast(stages(args, env_name))[0]
     if args.planners and entry.problems is not None:
         budget = batches.budget_bytes(args.plan_memory_gb) / batches.GIB
         cost += f"; planning in calls of at most {budget:.0f} GB (plan_memory_gb), the process's peak a few GB above"

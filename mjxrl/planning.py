@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from mjxrl import cli
-from mjxrl.progress import Progress, Rates, duration
+from mjxrl.progress import Progress, Rates
 from mjxrl.registry import ENVS
 from planners import grid_vi, maps
 from planners.sampling import PLANNERS, PlannerConfig, batches, env_problems, make_problem
@@ -210,10 +210,9 @@ def panda(args: PandaArgs, cfg: PlannerConfig) -> dict:
     keys = jax.random.split(jax.random.PRNGKey(args.seed + 1), n)
     budget, rates = batches.budget_bytes(args.memory_gb), Rates()
     stages = [(f"{name} planning", n) for name in args.planner]
-    total, each, source = rates.estimate(stages)
-    cost = f"about {duration(total)} ({source})" if total is not None else "time not known yet on this device"
+    said, each = rates.forecast(stages)
     print(
-        f"planning {n} problems with {', '.join(args.planner)}: {cost}; calls of at most "
+        f"planning {n} problems with {', '.join(args.planner)}: {said}; calls of at most "
         f"{budget / batches.GIB:.1f} GB (memory_gb) ...",
         file=sys.stderr,
     )

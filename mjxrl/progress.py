@@ -88,6 +88,12 @@ class Rates:
         source = "the last runs on this machine" if seen else ("a 2-core CPU's rates" if cpu else "")
         return (sum(each.values()) if len(each) == len(stages) else None), each, source
 
+    def forecast(self, stages: list[tuple[str, int]]) -> tuple[str, dict[str, float]]:
+        """(what a command says of its time before it starts, seconds by stage for `Progress`)."""
+        total, each, source = self.estimate(stages)
+        said = f"about {duration(total)} ({source})" if total is not None else "time not known yet on this device"
+        return said, each
+
     def record(self, stages: dict[str, tuple[int, float]]) -> None:
         """Keep the finished stages ({stage: (units, seconds)}); a file that cannot be written is left
         alone (the estimate is a convenience, never a reason to fail)."""
