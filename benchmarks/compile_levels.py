@@ -22,6 +22,11 @@ SETTINGS = {
     "O1": {"XLA_FLAGS": "--xla_backend_optimization_level=1"},
     "O0": {"XLA_FLAGS": "--xla_backend_optimization_level=0"},
     "most": {"JAX_DISABLE_MOST_OPTIMIZATIONS": "1"},
+    # single XLA CPU settings that keep the optimisation level
+    "llvm_cheap": {"XLA_FLAGS": "--xla_llvm_disable_expensive_passes=true"},
+    "split1": {"XLA_FLAGS": "--xla_cpu_parallel_codegen_split_count=1"},
+    "split2": {"XLA_FLAGS": "--xla_cpu_parallel_codegen_split_count=2"},
+    "split8": {"XLA_FLAGS": "--xla_cpu_parallel_codegen_split_count=8"},
 }
 
 

@@ -63,7 +63,7 @@ def merge(name: str, out: Path, record: dict) -> Path:
 def run_pair(env_name: str, algo: str, args, scale: dict, out: Path) -> dict:
     key = f"{algo}_{args.tag}" if args.tag else algo
     run_dir = out / "safety_runs" / f"{env_name}_{key}"
-    overrides = [f"env={env_name}", f"algo={algo}", f"run_dir={run_dir}"]
+    overrides = [f"env={env_name}", f"algo={algo}", "preset=thesis", f"run_dir={run_dir}"]
     overrides += (scale["off"] if algo != "ppo" else []) + list(args.set)
     tick = time.perf_counter()
     driver.train([config.load(overrides)])

@@ -1,6 +1,6 @@
 """Training speed on the Panda reach env: our PPO/SAC/TD3/DDPG against brax's PPO and SAC trainers.
 
-    python benchmarks/train_throughput.py [--only ppo sac td3 ddpg brax_ppo brax_sac] [--scale gpu|cpu]
+    python benchmarks/train_throughput.py [--only ppo sac td3 ddpg brax_ppo brax_sac] [--scale SCALE]
 
 Identical work for each pair: the same env (max_speed 0.2, reward joint), the same number of parallel
 envs, the same network sizes (2 x 256 relu), the same update-to-data ratio and batch sizes. Reported
@@ -8,7 +8,8 @@ per trainer: env steps/s of training with compilation apart (ours: chunks after 
 its own `training/sps` of the last epoch, which excludes its first, compiling, epoch), the compile
 time, and the wall time from the start (compilation included) to a success rate of 0.9 and of 0.99
 (ours: the training episodes of a chunk; brax: its evaluation episodes). Writes
-`train_throughput.json` with `"ratios"`: ours over brax for env steps/s, and for time to 0.9.
+`train_throughput.json` with `"ratios"`: ours over brax for env steps/s (a figure above 1 is ours
+faster), and for the time to 0.9 and to 0.99 (below 1 is ours sooner). Scales: SCALES below.
 """
 
 import functools
@@ -39,6 +40,14 @@ SCALES = {
     # small batches, many updates per env step: the fastest way to a solved task on one GPU
     "gpu_solve": {"ppo": (2048, 32, 4, 4, 10_000_000), "off": (64, 512, 8, 400_000), "chunks": 20},
     "cpu": {"ppo": (64, 32, 4, 4, 200_000), "off": (16, 128, 2, 20_000), "chunks": 10},
+    # to a solved task on two CPU cores: the default command's sizes (64 envs, 4 updates a step of all
+    # envs), progress shaping for both trainers (`env.shaping=10`, the same env object)
+    "cpu_solve": {
+        "ppo": (64, 32, 4, 4, 1_500_000),
+        "off": (64, 256, 4, 150_000),
+        "chunks": 15,
+        "env": {"shaping": 10.0},
+    },
     "smoke": {"ppo": (16, 8, 2, 1, 2_048), "off": (8, 32, 1, 1_600), "chunks": 2},  # does it run at all
 }
 
@@ -204,22 +213,23 @@ def build(name: str, scale: dict, env):
 
 
 def _ratios(results: dict) -> dict:
-    """Ours over brax's: env steps/s, and wall time to a success rate of 0.9 (null where either lacks it)."""
+    """Ours over brax's: env steps/s, and wall time to a success rate of 0.9 and of 0.99 (null where
+    either lacks it)."""
 
     def ratio(a, b, key):
         x, y = results.get(a, {}), results.get(b, {})
         if key == "sps":
             x, y = x.get("env_steps_per_s"), y.get("env_steps_per_s")
         else:
-            x, y = x.get("time_to", {}).get("0.9"), y.get("time_to", {}).get("0.9")
+            x, y = x.get("time_to", {}).get(key), y.get("time_to", {}).get(key)
         return x / y if x and y else None
 
-    return {
-        "ppo_vs_brax": ratio("ppo", "brax_ppo", "sps"),
-        "sac_vs_brax": ratio("sac", "brax_sac", "sps"),
-        "ppo_solve_time_vs_brax": ratio("ppo", "brax_ppo", "time"),
-        "sac_solve_time_vs_brax": ratio("sac", "brax_sac", "time"),
-    }
+    out = {}
+    for algo in ("ppo", "sac"):
+        out[f"{algo}_vs_brax"] = ratio(algo, f"brax_{algo}", "sps")
+        out[f"{algo}_solve_time_vs_brax"] = ratio(algo, f"brax_{algo}", "0.9")
+        out[f"{algo}_time_to_0.99_vs_brax"] = ratio(algo, f"brax_{algo}", "0.99")
+    return out
 
 
 def main() -> None:
@@ -232,9 +242,13 @@ def main() -> None:
     )
     args = parser.parse_args()
     scale = SCALES[args.scale]
-    env = PandaReach(ReachConfig())  # max_speed 0.2, reward joint, 50 steps
+    env_config = ReachConfig(**scale.get("env", {}))  # max_speed 0.2, reward joint, 50 steps
+    env = PandaReach(env_config)
     record = header(args.name)
-    record.update(scale=args.scale, settings=scale, env="panda (max_speed 0.2, reward joint)", thresholds=THRESHOLDS)
+    shaping = f", shaping {env_config.shaping:g}" if env_config.shaping else ""
+    record.update(
+        scale=args.scale, settings=scale, env=f"panda (max_speed 0.2, reward joint{shaping})", thresholds=THRESHOLDS
+    )
     results = {}
     if args.previous:
         previous = json.loads(args.previous.read_text())

@@ -26,6 +26,7 @@ DEFAULTS = {"env": "panda", "algo": "sac"}
 RENAMED = {"hydra.run.dir": "run_dir", "hydra.sweep.dir": "run_dir"}
 
 ConfigError = UsageError  # a configuration a user must change; the message is one line
+PRESETS = ("quick", "thesis")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,8 +44,13 @@ class RunConfig:
     devices: str = "1"  # data-parallel over a mesh of devices: "all" or a count (mjxrl/distributed.py)
     stop_success: float | None = None  # stop once the training success rate is >= this in stop_chunks chunks in a row
     stop_chunks: int = 2
+    # the defaults the other keys start from: quick (settings measured to solve the task sooner; the
+    # env's and algorithm's `quick` words, mjxrl.registry) or thesis (the dataclasses' own, the papers')
+    preset: str = "quick"
 
     def __post_init__(self):
+        if self.preset not in PRESETS:
+            raise ValueError(f"preset must be one of {', '.join(PRESETS)}, got {self.preset!r}")
         if self.network not in NETWORKS:
             raise ValueError(f"network must be one of {', '.join(NETWORKS)}, got {self.network!r}")
         if self.devices != "all" and not (self.devices.isdigit() and int(self.devices) >= 1):
@@ -119,6 +125,18 @@ def _choices(pairs: list[tuple[str, str]]) -> dict[str, str]:
     return choice
 
 
+def _preset(pairs: list[tuple[str, str]], choice: dict[str, str]) -> list[tuple[str, str]]:
+    """The words of the preset that `pairs` name (the last `preset=`; quick when none), for the chosen
+    env and algorithm; they come before the user's, so any key given overrides them."""
+    named = [value for key, value in pairs if key == "preset"]
+    preset = named[-1] if named else RunConfig.preset
+    if preset not in PRESETS:
+        raise ConfigError(f"preset must be one of {', '.join(PRESETS)}, got {preset!r}")
+    if preset != "quick":
+        return []
+    return _pairs([*ENVS.get(choice["env"]).quick, *ALGOS.get(choice["algo"]).quick])
+
+
 def choices(overrides: list[str]) -> dict[str, str]:
     """The env and algo that `overrides` select (panda and sac by default), each checked."""
     return _choices(_pairs(overrides))
@@ -129,6 +147,7 @@ def load(overrides: list[str], run_dir: Path | None = None) -> Config:
     outputs/DATE/TIME)."""
     pairs = _pairs(renamed(overrides))
     choice = _choices(pairs)
+    pairs = _preset(pairs, choice) + pairs
     values: dict[str, dict] = {group: {} for group in GROUPS}
     top: dict[str, str] = {}
     top_keys = _field_names(RunConfig)

@@ -17,6 +17,7 @@ program cannot touch theirs).
 
 import datetime
 import json
+import threading
 import time
 import warnings
 from collections.abc import Callable
@@ -89,6 +90,27 @@ class Display:
     def close(self) -> None:
         if self.progress is not None:
             self.progress.stop()
+
+
+class Ahead:
+    """The final evaluation compiled on a thread beside the first chunk (XLA's compiler runs outside
+    Python's lock; two compilations at once take 0.8x their sum on two cores, while one beside the
+    training slowed the chunks by more than it saved). A failure there is not the run's: the
+    evaluation then compiles as it would have."""
+
+    def __init__(self, program: Program, state):
+        self.thread = threading.Thread(target=self._compile, args=(program, state), daemon=True)
+        self.thread.start()
+
+    @staticmethod
+    def _compile(program: Program, state) -> None:
+        try:
+            program.compile_evaluation(state)
+        except Exception:  # noqa: BLE001 (compiled again, in the open, by final_evaluation)
+            program._evaluate = None
+
+    def wait(self) -> None:
+        self.thread.join()
 
 
 def env_steps(state) -> int:
@@ -184,12 +206,17 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
         diverged = [False] * len(cfgs)
         train_time = compile_time = 0.0
         trained, chunk, stopped, held, early = 0, 0, False, 0, False
+        ahead = None
         try:
             while (done := learner.iterations_done(env_steps(state))) < learner.iterations:
                 iterations = min(learner.chunk_iterations, learner.iterations - done)
                 if not program.compiled(iterations):
                     display.stage("compiling")
+                    if ahead is None:
+                        ahead = Ahead(program, state)
                 compile_time += program.compile(state, iterations)
+                if ahead is not None:
+                    ahead.wait()
                 display.stage("training")
                 clock_start = time.perf_counter()
                 state, metrics = program.train(state, iterations)
@@ -236,6 +263,8 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
     steps = env_steps(state)
     eval_tick = time.perf_counter()
     if stopped:
+        if ahead is not None:  # not left compiling while the process goes on or exits
+            ahead.wait()
         console.print(
             f"stopped at the time limit after {steps:,} env steps; the same command continues", highlight=False
         )
@@ -243,6 +272,8 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
     else:
         cells = "" if len(cfgs) == 1 else f" of each of {len(cfgs)} cells"
         console.print(f"evaluating the policy{cells} on {first.run.eval_episodes} episodes ...", highlight=False)
+        if ahead is not None:
+            ahead.wait()
         results = program.final_evaluation(state)
     evaluation = time.perf_counter() - eval_tick
     seconds = {"setup": setup, "compile": compile_time, "train": train_time, "evaluation": evaluation}

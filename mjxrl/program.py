@@ -117,6 +117,7 @@ class Program:
         self.mesh = _mesh(first, learner, self.lanes)
         self.values = self.place(jax.tree.map(lambda v: jnp.asarray(np.repeat(v, self.seeds, axis=0)), per_cell))
         self._train: dict[int, object] = {}
+        self._evaluate = None  # the compiled final evaluation, once `compile_evaluation` ran
 
     def __len__(self) -> int:
         return len(self.cfgs)
@@ -209,16 +210,10 @@ class Program:
     def train(self, state, iterations: int):
         return self._train[iterations](state, self.values)
 
-    def final_evaluation(self, state) -> list[dict]:
-        """Each cell's `train_eval.json` content: its deterministic policy and a uniform random one on
-        the same `eval_episodes` episodes of the fixed `eval_seed`. One runner: the random policy is
-        one more lane of it (one per cell where values vary), so a run compiles one evaluation.
-
-        A cell of several seeds holds the means over its seeds in `policy`, their standard
-        deviations in `policy_std` and each seed's own figures in `per_seed`."""
+    def _evaluation(self):
+        """(the evaluation's runner(state, values), the lane each of its rows reads)."""
         cfg = self.cfgs[0]
         key, n = jax.random.PRNGKey(cfg.run.eval_seed), cfg.run.eval_episodes
-        values = self.values if self.batched else {}
         randoms = [i * self.seeds for i in range(len(self))] if self.varying else [0]
         source = np.concatenate([np.arange(self.lanes), randoms])
         is_random = jnp.asarray(np.arange(len(source)) >= self.lanes)
@@ -232,12 +227,52 @@ class Program:
 
             return episodes.evaluate(env, policy, key, n)
 
+        def same_env(picked):
+            """Lanes of one env (no traceable value varies): the episodes of all lanes as one batch of
+            `len(source) * n` envs, each lane's policy applied to its slice; the same episodes, keys and
+            actions as `lane`, with the env mapped once instead of twice (a third of the trace)."""
+            env, learner, k = self.env, self.learner, len(source)
+
+            def policy(obs, key_t):
+                uniform = jax.random.uniform(key_t, (n, env.action_size), minval=-1.0, maxval=1.0)
+                act = lambda s, o, random: jnp.where(random, uniform, learner.policy(s, o))  # noqa: E731
+                return jax.vmap(act)(picked, obs.reshape(k, n, -1), is_random).reshape(k * n, -1)
+
+            start = jax.vmap(env.reset)(jax.random.split(key, n))
+            start = jax.tree.map(lambda x: jnp.concatenate([x] * k), start)
+            final = episodes.run(env, policy, start, jax.random.fold_in(key, 1), env.episode_bound)[0]
+            return jax.tree.map(lambda x: x.reshape(k, n, *x.shape[1:]), final)
+
         def runner(state, values):  # inside the program, so that only the leaves the policy reads are gathered
             lanes = state if self.batched else jax.tree.map(lambda x: x[None], state)
             pick = lambda x: x[source]  # noqa: E731
+            if not self.varying:
+                return same_env(jax.tree.map(pick, lanes))
             return jax.vmap(lane)(jax.tree.map(pick, lanes), jax.tree.map(pick, values), is_random)
 
-        final = distributed.fetch(jax.jit(runner)(state, values))
+        return runner, source
+
+    def compile_evaluation(self, state) -> None:
+        """Compile the final evaluation for states shaped as `state` (its leaves' shapes, dtypes and
+        shardings are read, not its values), so that `final_evaluation` runs it at once; the driver
+        does this on a thread while the chunks train."""
+        runner, _ = self._evaluation()
+        shapes = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=x.sharding), state)
+        values = self.values if self.batched else {}
+        self._evaluate = jax.jit(runner).lower(shapes, values).compile()
+
+    def final_evaluation(self, state) -> list[dict]:
+        """Each cell's `train_eval.json` content: its deterministic policy and a uniform random one on
+        the same `eval_episodes` episodes of the fixed `eval_seed`. One runner: the random policy is
+        one more lane of it (one per cell where values vary), so a run compiles one evaluation.
+
+        A cell of several seeds holds the means over its seeds in `policy`, their standard
+        deviations in `policy_std` and each seed's own figures in `per_seed`."""
+        cfg = self.cfgs[0]
+        runner, source = self._evaluation()
+        values = self.values if self.batched else {}
+        compiled = self._evaluate or jax.jit(runner)
+        final = distributed.fetch(compiled(state, values))
         summaries = [summary(jax.tree.map(lambda x, i=i: x[i], final)) for i in range(len(source))]
         trained, random = summaries[: self.lanes], summaries[self.lanes :]
         out = []

@@ -38,6 +38,10 @@ class Entry(NamedTuple):
     # envs: (env, problem keys [N], start keys [N], planner config) -> planning problems, for envs
     # whose episodes planners can solve too (the Panda's: `planners.sampling.env_problems`)
     problems: Callable[..., Any] | None = None
+    # the words `preset=quick` (the commands' default) puts before the user's for this env or
+    # algorithm: settings measured to solve its task sooner than the dataclass defaults, which stay the
+    # papers' (`preset=thesis`)
+    quick: tuple[str, ...] = ()
 
 
 class Registry:
@@ -64,7 +68,10 @@ ALGOS = Registry("algo")
 
 
 def _register_builtins() -> None:
-    panda = {"evaluation": panda_evaluation.PROTOCOL, "problems": env_problems}
+    # progress shaping, and the run stops once its training success holds (the default Panda command
+    # from 8 min to under 2 on two CPU cores: benchmarks/README.md, "The default command")
+    quick = ("env.shaping=10", "stop_success=0.99")
+    panda = {"evaluation": panda_evaluation.PROTOCOL, "problems": env_problems, "quick": quick}
     ENVS.register("panda", reach.ReachConfig, reach.PandaReach, **panda)
     for name in reach.SCENE_ENVS:
         ENVS.register(name, reach.scene_config(name), reach.PandaReach, **panda)
@@ -72,7 +79,7 @@ def _register_builtins() -> None:
     ENVS.register("omni_primitive", primitive.PrimitiveConfig, primitive.OmniPrimitive, **omni)
     ENVS.register("brax", brax_env.BraxConfig, brax_env.BraxEnv)
     ALGOS.register("ppo", ppo.PPOConfig, ppo.make)
-    ALGOS.register("sac", sac.SACConfig, sac.make)
+    ALGOS.register("sac", sac.SACConfig, sac.make, quick=("algo.num_envs=128",))  # 8x the envs, the same updates
     ALGOS.register("td3", td3.TD3Config, td3.make)
     ALGOS.register("ddpg", td3.DDPGConfig, td3.make)
 

@@ -146,7 +146,8 @@ def cells(table: dict, name: str, scale: str, root: Path, only: tuple[str, ...] 
                 for seed in seeds:
                     run_dir = Path(root) / name / scale / env / algo / row / f"seed{seed}"
                     per_algo = s.get("algo_train", {}).get(algo, [])
-                    overrides = [f"env={env}", f"algo={algo}", *s.get("train", []), *per_algo, *(rows[row] or [])]
+                    overrides = [f"env={env}", f"algo={algo}", "preset=thesis", *s.get("train", []), *per_algo]
+                    overrides += rows[row] or []
                     overrides += [f"seed={seed}", "resume=true", f"run_dir={run_dir}", f"devices={devices}"]
                     try:
                         cfg = config.load(overrides)

@@ -83,7 +83,10 @@ def template(learner, seeds: int = 1):
 # Top-level keys that may differ between a run and its continuation; anything else, and any key of the
 # algorithm's config that its learner does not declare `resumable`, changes what the saved state
 # means (its shapes, or the experiment it belongs to).
-RESUMABLE = ("resume", "run_dir", "checkpoint_every", "keep_checkpoints", "devices", "stop_success", "stop_chunks")
+RESUMABLE = (
+    *("resume", "run_dir", "checkpoint_every", "keep_checkpoints", "devices", "stop_success", "stop_chunks"),
+    "preset",  # the name of the defaults the words started from; the values themselves are compared
+)
 # what a run directory holds once a run has started in it
 RUN_FILES = ("config.yaml", "metrics.csv", "train_eval.json", "checkpoints")
 

@@ -146,7 +146,8 @@ TINY_OMNI = [
     "algo.num_chunks=2",
     "eval_episodes=4",
 ]
-TINY_PANDA = ["env=panda", "algo=sac", "algo.num_envs=4", "algo.learning_starts=32", "algo.batch_size=16"]
+TINY_PANDA = ["env=panda", "algo=sac", "preset=thesis", "algo.num_envs=4", "algo.learning_starts=32"]
+TINY_PANDA += ["algo.batch_size=16"]
 TINY_PANDA += ["algo.grad_updates_per_step=1", "algo.total_steps=64", "algo.num_chunks=2", "network=thesis"]
 TINY_PANDA += ["eval_episodes=4"]
 

@@ -137,7 +137,10 @@ def test_the_minimum_budget_hint_is_the_real_minimum(capsys):
     assert train.main(["algo.total_steps=100"]) == 2
     err = _one_line_error(capsys, "need algo.total_steps >= ")
     needed = int(re.search(r">= (\d+)", err).group(1))
-    assert needed == 2_000 + 16  # learning_starts + num_envs
+    # the quick preset's 128 envs: learning_starts rounded up to whole steps of all envs, then one more
+    assert needed == -(-2_000 // 128) * 128 + 128
+    assert train.main(["preset=thesis", "algo.total_steps=100"]) == 2
+    assert int(re.search(r">= (\d+)", _one_line_error(capsys, "need algo.total_steps >= ")).group(1)) == 2_000 + 16
     runs.build(config.load([f"algo.total_steps={needed}"]))  # enough
     assert train.main([f"algo.total_steps={needed - 1}"]) == 2
     _one_line_error(capsys, f">= {needed}")
@@ -145,6 +148,30 @@ def test_the_minimum_budget_hint_is_the_real_minimum(capsys):
     assert cli.convert("100_000", int, "k") == 100_000
     with pytest.raises(cli.UsageError, match="must be an integer"):
         cli.convert("1.25", int, "algo.total_steps")
+
+
+def test_the_quick_preset_is_the_default_and_the_thesis_settings_one_key_away(tmp_path):
+    """`preset=quick` (the default) puts the registry's words before the user's: progress shaping, a
+    stop on success and 128 envs for SAC on the Panda; any key given wins; `preset=thesis` gives the
+    dataclasses' defaults (the thesis'), which the paper tables use."""
+    from agents import sac
+    from envs.panda.reach import ReachConfig
+    from mjxrl import reproduction
+
+    quick = config.load(["env=panda", "algo=sac"])
+    assert (quick.run.preset, quick.env.shaping, quick.run.stop_success) == ("quick", 10, 0.99)
+    assert quick.algo.num_envs == 128
+    mine = config.load(["env.shaping=2", "stop_success=none", "algo.num_envs=8"])
+    assert (mine.env.shaping, mine.run.stop_success, mine.algo.num_envs) == (2, None, 8)
+    thesis = config.load(["preset=thesis", "env=panda", "algo=sac"])
+    assert thesis.env == ReachConfig() and thesis.algo == sac.SACConfig() and thesis.run.stop_success is None
+    assert config.load(["algo=ppo"]).algo.num_envs == config.load(["algo=ppo", "preset=thesis"]).algo.num_envs
+    with pytest.raises(cli.UsageError, match="preset must be one of quick, thesis, got 'fast'"):
+        config.load(["preset=fast"])
+    table = reproduction.load_table("safety")
+    for cell in reproduction.cells(table, "safety", "cpu", tmp_path):
+        assert cell.cfg.run.preset == "thesis" and cell.cfg.run.stop_success is None
+        assert cell.cfg.env.shaping == (10.0 if cell.row == "ours" else 0.0)
 
 
 # 5. long work says what it is doing, with a rate and the time left --------------------------------
