@@ -17,12 +17,10 @@ program cannot touch theirs).
 
 import datetime
 import json
-import threading
 import time
 import warnings
 from collections.abc import Callable
 
-import jax
 import numpy as np
 import yaml
 from rich.console import Console
@@ -92,27 +90,6 @@ class Display:
             self.progress.stop()
 
 
-class Ahead:
-    """The final evaluation compiled on a thread beside the first chunk (XLA's compiler runs outside
-    Python's lock; two compilations at once take 0.8x their sum on two cores, while one beside the
-    training slowed the chunks by more than it saved). A failure there is not the run's: the
-    evaluation then compiles as it would have."""
-
-    def __init__(self, program: Program, state):
-        self.thread = threading.Thread(target=self._compile, args=(program, state), daemon=True)
-        self.thread.start()
-
-    @staticmethod
-    def _compile(program: Program, state) -> None:
-        try:
-            program.compile_evaluation(state)
-        except Exception:  # noqa: BLE001 (compiled again, in the open, by final_evaluation)
-            program._evaluate = None
-
-    def wait(self) -> None:
-        self.thread.join()
-
-
 def env_steps(state) -> int:
     return int(np.asarray(distributed.fetch(state.env_steps)).reshape(-1)[0])
 
@@ -163,8 +140,9 @@ def _start(program: Program, checkpointers: list[Checkpointer], console: Console
             console.print(f"resumed from {what} at {step:,} env steps", highlight=False)
             return program.place(program.join([s for s, _ in parts])), step, wall
     what = "" if len(cfgs) == 1 else f" {len(cfgs)} cells"
-    console.print(f"initialising{what} (compiling the reset) ...", highlight=False)
-    return program.place(jax.block_until_ready(program.init())), None, 0.0
+    console.print(f"initialising{what} (compiling the reset, the chunk and the evaluation) ...", highlight=False)
+    learner = program.learner
+    return program.prepare(min(learner.chunk_iterations, learner.iterations)), None, 0.0
 
 
 def train_program(program: Program, deadline: float = float("inf"), console: Console | None = None) -> list[dict]:
@@ -206,17 +184,12 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
         diverged = [False] * len(cfgs)
         train_time = compile_time = 0.0
         trained, chunk, stopped, held, early = 0, 0, False, 0, False
-        ahead = None
         try:
             while (done := learner.iterations_done(env_steps(state))) < learner.iterations:
                 iterations = min(learner.chunk_iterations, learner.iterations - done)
                 if not program.compiled(iterations):
                     display.stage("compiling")
-                    if ahead is None:
-                        ahead = Ahead(program, state)
                 compile_time += program.compile(state, iterations)
-                if ahead is not None:
-                    ahead.wait()
                 display.stage("training")
                 clock_start = time.perf_counter()
                 state, metrics = program.train(state, iterations)
@@ -232,7 +205,7 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
                 eta = (total - steps) * train_time / max(trained, 1)
                 display.update({"env_steps": steps, "steps_per_second": rate * len(cfgs), **mean}, eta)
                 last = done + iterations == learner.iterations
-                held = held + 1 if _holds(first.run.stop_success, mean) else 0
+                held = held + 1 if _holds(first.run.stop_success, mean, learner.num_envs) else 0
                 early = not last and held >= first.run.stop_chunks
                 last |= early
                 if chunk % first.run.checkpoint_every == 0 or last or time.time() >= deadline:
@@ -263,8 +236,6 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
     steps = env_steps(state)
     eval_tick = time.perf_counter()
     if stopped:
-        if ahead is not None:  # not left compiling while the process goes on or exits
-            ahead.wait()
         console.print(
             f"stopped at the time limit after {steps:,} env steps; the same command continues", highlight=False
         )
@@ -272,8 +243,6 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
     else:
         cells = "" if len(cfgs) == 1 else f" of each of {len(cfgs)} cells"
         console.print(f"evaluating the policy{cells} on {first.run.eval_episodes} episodes ...", highlight=False)
-        if ahead is not None:
-            ahead.wait()
         results = program.final_evaluation(state)
     evaluation = time.perf_counter() - eval_tick
     seconds = {"setup": setup, "compile": compile_time, "train": train_time, "evaluation": evaluation}
@@ -290,10 +259,13 @@ class _Unlogged:
         pass
 
 
-def _holds(threshold: float | None, mean: dict) -> bool:
-    """Whether a chunk's training success (its lowest lane's, `mean`'s `success_rate_min`) meets `threshold`."""
-    value = mean.get("success_rate_min", np.nan)
-    return threshold is not None and bool(np.isfinite(value)) and value >= threshold
+def _holds(threshold: float | None, mean: dict, num_envs: int) -> bool:
+    """Whether a chunk's training success (its lowest lane's, `mean`'s `success_rate_min`) meets `threshold`,
+    over at least `num_envs` episodes in each cell: before every env has run out its horizon once, the
+    few episodes that end are the successes (a chunk of random actions with one early success)."""
+    value, episodes = mean.get("success_rate_min", np.nan), mean.get("episodes_min", np.nan)
+    enough = bool(np.isfinite(episodes)) and episodes >= num_envs
+    return threshold is not None and bool(np.isfinite(value)) and value >= threshold and enough
 
 
 def _save(program: Program, checkpointers: list[Checkpointer], state, steps: int, wall: float) -> None:
@@ -319,6 +291,7 @@ def _log(program: Program, loggers: list[RunLogger], metrics: dict, diverged: li
             lanes = [v for r in rows for k, v in r.items() if k.startswith("success_rate_seed")]
             lanes = lanes or [r["success_rate"] for r in rows]
             mean["success_rate_min"] = float(np.min(lanes)) if np.all(np.isfinite(lanes)) else float("nan")
+            mean["episodes_min"] = float(np.min([r.get("episodes", np.nan) for r in rows]))
         return mean
 
 

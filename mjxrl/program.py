@@ -117,7 +117,7 @@ class Program:
         self.mesh = _mesh(first, learner, self.lanes)
         self.values = self.place(jax.tree.map(lambda v: jnp.asarray(np.repeat(v, self.seeds, axis=0)), per_cell))
         self._train: dict[int, object] = {}
-        self._evaluate = None  # the compiled final evaluation, once `compile_evaluation` ran
+        self._evaluate = None  # the final evaluation, when `prepare` compiled it
 
     def __len__(self) -> int:
         return len(self.cfgs)
@@ -182,10 +182,31 @@ class Program:
             return runs.commit(tree)
         return distributed.put(tree, self.layout(tree))
 
-    def init(self):
+    def _init_fn(self):
         if not self.batched:
-            return jax.jit(self.learner.init)(self.keys())
-        return jax.jit(jax.vmap(lambda k, v: self.learner_of(v).init(k)))(self.keys(), self.values)
+            return lambda keys, values: self.learner.init(keys)
+        return jax.vmap(lambda k, v: self.learner_of(v).init(k))
+
+    def init(self):
+        return jax.jit(self._init_fn())(self.keys(), self.values)
+
+    def prepare(self, iterations: int):
+        """A fresh state, with the chunk of `iterations` and the final evaluation compiled with its
+        reset, all three before training: the chunk and the evaluation lowered for the reset's traced
+        output shapes, so that the run traces its reset once and ends without compiling. (On two CPU
+        cores the three compiled on threads side by side took as long as one after another, and the
+        evaluation compiled on a thread beside the training slowed the chunks by more than it saved:
+        benchmarks/README.md.) On a mesh of devices: the reset alone, as `init`."""
+        if self.mesh is not None:
+            return self.place(jax.block_until_ready(self.init()))
+        keys = self.keys()
+        traced = jax.jit(self._init_fn()).trace(keys, self.values)
+        shapes = traced.out_info
+        lowered = {"init": traced.lower(), "chunk": self._chunk(iterations, shapes).lower(shapes, self.values)}
+        lowered["evaluation"] = jax.jit(self._evaluation()[0]).lower(shapes, self.values if self.batched else {})
+        compiled = {name: program.compile() for name, program in lowered.items()}
+        self._train[iterations], self._evaluate = compiled["chunk"], compiled["evaluation"]
+        return self.place(jax.block_until_ready(compiled["init"](keys, self.values)))
 
     def compiled(self, iterations: int) -> bool:
         return iterations in self._train
@@ -195,17 +216,19 @@ class Program:
         if self.compiled(iterations):
             return 0.0
         tick = time.perf_counter()
+        self._train[iterations] = self._chunk(iterations, state).lower(state, self.values).compile()
+        return time.perf_counter() - tick
+
+    def _chunk(self, iterations: int, state):
+        """The jitted chunk of `iterations` iterations for states shaped as `state`."""
         if self.batched:
             fn = jax.vmap(lambda s, v: self.learner_of(v).train(s, iterations))
         else:
             fn = lambda s, v: self.learner.train(s, iterations)  # noqa: E731
         if self.mesh is None:
-            jitted = jax.jit(fn)
-        else:  # one SPMD program; the state keeps its layout from chunk to chunk
-            layout = self.layout(state)
-            jitted = jax.jit(fn, in_shardings=(layout, self.layout(self.values)), out_shardings=(layout, None))
-        self._train[iterations] = jitted.lower(state, self.values).compile()
-        return time.perf_counter() - tick
+            return jax.jit(fn)
+        layout = self.layout(state)  # one SPMD program; the state keeps its layout from chunk to chunk
+        return jax.jit(fn, in_shardings=(layout, self.layout(self.values)), out_shardings=(layout, None))
 
     def train(self, state, iterations: int):
         return self._train[iterations](state, self.values)
@@ -251,15 +274,6 @@ class Program:
             return jax.vmap(lane)(jax.tree.map(pick, lanes), jax.tree.map(pick, values), is_random)
 
         return runner, source
-
-    def compile_evaluation(self, state) -> None:
-        """Compile the final evaluation for states shaped as `state` (its leaves' shapes, dtypes and
-        shardings are read, not its values), so that `final_evaluation` runs it at once; the driver
-        does this on a thread while the chunks train."""
-        runner, _ = self._evaluation()
-        shapes = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=x.sharding), state)
-        values = self.values if self.batched else {}
-        self._evaluate = jax.jit(runner).lower(shapes, values).compile()
 
     def final_evaluation(self, state) -> list[dict]:
         """Each cell's `train_eval.json` content: its deterministic policy and a uniform random one on

@@ -237,3 +237,15 @@ def test_stop_success_ends_a_run_once_its_success_holds(tmp_path, capsys):
     assert sorted(int(p.name) for p in (run_dir / "checkpoints").iterdir())[-1] == 80
     assert train.main(["stop_success=1.5", f"run_dir={tmp_path / 'x'}"]) == 2
     assert "stop_success must be in (0, 1] or none, got 1.5" in capsys.readouterr().err
+
+
+def test_stop_success_counts_a_chunk_only_once_each_env_has_ended_an_episode_in_it():
+    """Early in a run the only episodes that end before the horizon are successes: a chunk in which one
+    episode of 128 envs ended, a success, is not a chunk of success 1.0."""
+    from mjxrl.driver import _holds
+
+    assert not _holds(0.99, {"success_rate_min": 1.0, "episodes_min": 1.0}, num_envs=128)
+    assert _holds(0.99, {"success_rate_min": 1.0, "episodes_min": 128.0}, num_envs=128)
+    assert not _holds(0.99, {"success_rate_min": 0.98, "episodes_min": 900.0}, num_envs=128)
+    assert not _holds(None, {"success_rate_min": 1.0, "episodes_min": 900.0}, num_envs=128)
+    assert not _holds(0.99, {"success_rate_min": float("nan"), "episodes_min": float("nan")}, num_envs=4)
