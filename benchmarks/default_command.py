@@ -58,7 +58,7 @@ def once(words: list[str], where: Path) -> dict:
 
 
 def main() -> None:
-    parser = arguments(__doc__, "default_command")
+    parser = arguments(__doc__)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--words", nargs="*", default=[], help="keys added to the command (the default: none)")
     parser.add_argument("--keep", type=Path, default=None, help="copy the first repeat's run files here")

@@ -7,6 +7,9 @@ keep_checkpoints: 2
 seeds: 1
 resume: false
 devices: '1'
+stop_success: 0.99
+stop_chunks: 2
+preset: quick
 env:
   name: panda
   max_speed: 0.2
@@ -21,15 +24,21 @@ env:
   sim_dt: 0.01
   scene: none
   collision_reward: -10.0
-  shaping: 0.0
+  shaping: 10.0
   collision_ends: true
   self_collision: true
   clearance_obs: false
-  target_tries: 64
+  target_tries: 256
+  pad_boxes: 0
+  pad_spheres: 0
+  pad_capsules: 0
+  pad_variables: 0
+  pad_steps: 0
+  pad_clearance: false
 algo:
   name: sac
   total_steps: 200000
-  num_envs: 16
+  num_envs: 128
   learning_starts: 2000
   grad_updates_per_step: 4
   batch_size: 256
@@ -42,4 +51,4 @@ algo:
   reward_scale: 1.0
   normalize_observations: true
   num_chunks: 20
-run_dir: /tmp/sacdef
+run_dir: /tmp/mjxrl-default-lv1v9v8y/0/run
