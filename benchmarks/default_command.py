@@ -94,7 +94,8 @@ def main() -> None:
         "training": min(r["last_chunk_training_success"] for r in record["repeats"]),
         "evaluation": min(r["eval_success"] for r in record["repeats"]),
     }
-    print(f"median {record['median_seconds']:.1f} s of {len(seconds)}; -> {write(name, record, args.out, args.overwrite)}")
+    where = write(name, record, args.out, args.overwrite)
+    print(f"median {record['median_seconds']:.1f} s of {len(seconds)}; -> {where}")
 
 
 if __name__ == "__main__":
