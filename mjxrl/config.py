@@ -44,9 +44,8 @@ class RunConfig:
     devices: str = "1"  # data-parallel over a mesh of devices: "all" or a count (mjxrl/distributed.py)
     stop_success: float | None = None  # stop once the training success rate is >= this in stop_chunks chunks in a row
     stop_chunks: int = 2
-    # the defaults the other keys start from: quick (settings measured to solve the task sooner; the
-    # env's and algorithm's `quick` words, mjxrl.registry) or thesis (the dataclasses' own, the papers')
-    preset: str = "quick"
+    # the defaults the other keys start from: the env's and algorithm's `quick` words (mjxrl.registry)
+    preset: str = "quick"  # quick (settings measured to solve a task sooner) | thesis (the papers')
 
     def __post_init__(self):
         if self.preset not in PRESETS:
