@@ -140,7 +140,7 @@ def _start(program: Program, checkpointers: list[Checkpointer], console: Console
             console.print(f"resumed from {what} at {step:,} env steps", highlight=False)
             return program.place(program.join([s for s, _ in parts])), step, wall
     what = "" if len(cfgs) == 1 else f" {len(cfgs)} cells"
-    console.print(f"initialising{what} (compiling the reset, the chunk and the evaluation) ...", highlight=False)
+    console.print(f"initialising{what} (compiling the reset and the chunk) ...", highlight=False)
     learner = program.learner
     return program.prepare(min(learner.chunk_iterations, learner.iterations)), None, 0.0
 

@@ -117,7 +117,6 @@ class Program:
         self.mesh = _mesh(first, learner, self.lanes)
         self.values = self.place(jax.tree.map(lambda v: jnp.asarray(np.repeat(v, self.seeds, axis=0)), per_cell))
         self._train: dict[int, object] = {}
-        self._evaluate = None  # the final evaluation, when `prepare` compiled it
 
     def __len__(self) -> int:
         return len(self.cfgs)
@@ -191,22 +190,18 @@ class Program:
         return jax.jit(self._init_fn())(self.keys(), self.values)
 
     def prepare(self, iterations: int):
-        """A fresh state, with the chunk of `iterations` and the final evaluation compiled with its
-        reset, all three before training: the chunk and the evaluation lowered for the reset's traced
-        output shapes, so that the run traces its reset once and ends without compiling. (On two CPU
-        cores the three compiled on threads side by side took as long as one after another, and the
-        evaluation compiled on a thread beside the training slowed the chunks by more than it saved:
-        benchmarks/README.md.) On a mesh of devices: the reset alone, as `init`."""
+        """A fresh state, with the chunk of `iterations` compiled with its reset: the chunk lowered for
+        the reset's traced output shapes, so that the run traces its reset once. The final evaluation
+        compiles at the end, when a run gets there (compiled first, it cost every run stopped or killed
+        before its end a compilation, and the default command gained nothing: benchmarks/README.md).
+        On a mesh of devices: the reset alone, as `init`."""
         if self.mesh is not None:
             return self.place(jax.block_until_ready(self.init()))
         keys = self.keys()
         traced = jax.jit(self._init_fn()).trace(keys, self.values)
-        shapes = traced.out_info
-        lowered = {"init": traced.lower(), "chunk": self._chunk(iterations, shapes).lower(shapes, self.values)}
-        lowered["evaluation"] = jax.jit(self._evaluation()[0]).lower(shapes, self.values if self.batched else {})
-        compiled = {name: program.compile() for name, program in lowered.items()}
-        self._train[iterations], self._evaluate = compiled["chunk"], compiled["evaluation"]
-        return self.place(jax.block_until_ready(compiled["init"](keys, self.values)))
+        chunk = self._chunk(iterations, traced.out_info).lower(traced.out_info, self.values)
+        init, self._train[iterations] = traced.lower().compile(), chunk.compile()
+        return self.place(jax.block_until_ready(init(keys, self.values)))
 
     def compiled(self, iterations: int) -> bool:
         return iterations in self._train
@@ -285,8 +280,7 @@ class Program:
         cfg = self.cfgs[0]
         runner, source = self._evaluation()
         values = self.values if self.batched else {}
-        compiled = self._evaluate or jax.jit(runner)
-        final = distributed.fetch(compiled(state, values))
+        final = distributed.fetch(jax.jit(runner)(state, values))
         summaries = [summary(jax.tree.map(lambda x, i=i: x[i], final)) for i in range(len(source))]
         trained, random = summaries[: self.lanes], summaries[self.lanes :]
         out = []
