@@ -16,7 +16,9 @@ no LazyPRM, and their PRM (which grows its roadmap in a second thread) dead-lock
 validity checker.
 
 Writes `<name>.json`: per set and planner both sides' figures, and `"ratios"`:
-throughput_vs_ompl (our problems/s over OMPL's: geometric mean over sets and planners),
+throughput_vs_ompl (our problems/s over OMPL's on one core: geometric mean over sets and planners),
+throughput_vs_ompl_host (the same over OMPL on the whole host: `--workers` problems at once, at most
+one a core, each in its own measured time),
 success_vs_ompl (our success rate over OMPL's on the same problems), path_jd_vs_ompl (median over
 problems both solved of our JD over OMPL's).
 """
@@ -39,7 +41,7 @@ from ompl_peer import CHECKER, solve_set  # noqa: E402
 from ompl_peer import PLANNERS as OMPL_PLANNERS  # noqa: E402
 
 from mjxrl.planning import reach_env  # noqa: E402
-from planners.sampling import PLANNERS, PlannerConfig, dense_path_free, env_problems, solve  # noqa: E402
+from planners.sampling import PLANNERS, PlannerConfig, Result, batches, dense_path_free, env_problems  # noqa: E402
 from robots import panda  # noqa: E402
 
 SETS = ["panda", "panda_cuboid", "panda_pole", "panda_wall", "panda_stick", "panda_poles"]
@@ -49,7 +51,6 @@ SEED = 20_000_003
 BOXES = 2  # every set's boxes padded to this many (far away), so each planner compiles once
 FAR_BOX = [100.0, 100.0, 100.0, 0.01, 0.01, 0.01]
 _dense = jax.jit(jax.vmap(dense_path_free))
-_compiled = {}
 
 
 def pad_boxes(problems):
@@ -71,16 +72,16 @@ def dense_check(result, problems) -> np.ndarray:
 
 
 def ours(name, problems, keys, cfg) -> tuple[dict, object]:
-    tick = time.perf_counter()
-    if name not in _compiled:
-        _compiled[name] = solve.lower(name, problems, keys, cfg).compile()
-    compiled = _compiled[name]
-    compile_s = time.perf_counter() - tick
-    best = math.inf
-    for _ in range(2):
-        tick = time.perf_counter()
-        result = jax.block_until_ready(compiled(problems, keys))
-        best = min(best, time.perf_counter() - tick)
+    """Our planner on the set as `plan panda` runs it (`batches.solve_batches`: on a CPU one thread a
+    core, problems one after another in each), timed after compilation, best of two."""
+    best, compile_s = math.inf, None
+    for _ in range(3):  # the first call compiles (its time apart), the best of the other two is timed
+        out, fitted, seconds = batches.solve_batches(name, problems, keys, cfg, batches.budget_bytes())
+        if compile_s is None:
+            compile_s = fitted.compile_seconds
+        else:
+            best = min(best, seconds)
+    result = Result(*(jax.numpy.asarray(x) for x in out))
     n = problems.start.shape[0]
     success = np.asarray(result.success)
     free = dense_check(result, problems)
@@ -152,6 +153,7 @@ def main() -> None:
         sets={},
     )
     model = model_constants()
+    host = min(args.workers, batches.cores())
     jax.devices()  # this process keeps the accelerator; the OMPL workers (spawned below) must not take it
     os.environ["JAX_PLATFORMS"] = "cpu"
     pool = multiprocessing.get_context("spawn").Pool(args.workers)
@@ -189,6 +191,9 @@ def main() -> None:
                     "median_ms": 1e3 * float(np.median(seconds)),
                     "mean_ms": 1e3 * float(np.mean(seconds)),
                     "problems_per_second": 1.0 / float(np.mean(seconds)),
+                    # the whole host: `workers` problems at once (at most one a core), each at its own time
+                    "host_workers": host,
+                    "host_problems_per_second": host / float(np.mean(seconds)),
                     "median_jd": float(np.median(jd[success])) if success.any() else None,
                 }
                 entry["ours_on_ompl_problems"] = {
@@ -196,6 +201,8 @@ def main() -> None:
                     "median_jd": float(np.median(our_jd[our_success])) if our_success.any() else None,
                 }
                 entry["throughput_vs_ompl"] = mine["problems_per_second"] / entry["ompl"]["problems_per_second"]
+                host_rate = entry["ompl"]["host_problems_per_second"]
+                entry["throughput_vs_ompl_host"] = mine["problems_per_second"] / host_rate
                 entry["success_vs_ompl"] = float(our_success.mean()) / max(float(success.mean()), 1e-9)
                 entry["jd_ratios"] = (our_jd[both] / jd[both]).tolist()
             row["planners"][name] = entry
@@ -213,6 +220,11 @@ def main() -> None:
     print(f"wrote {write(args.name, record, args.out, args.overwrite)}")
 
 
+def _geomean(entries, key):
+    values = [e[key] for e in entries if key in e]
+    return math.exp(np.mean([math.log(v) for v in values])) if values else None
+
+
 def ratios(record: dict) -> dict:
     """The headline ratios over every (set, planner) pair with an OMPL peer."""
     entries = [e for row in record["sets"].values() for e in row["planners"].values() if "ompl" in e]
@@ -225,12 +237,14 @@ def ratios(record: dict) -> dict:
         if mine:
             per_planner[name] = {
                 "throughput_vs_ompl": math.exp(np.mean([math.log(e["throughput_vs_ompl"]) for e in mine])),
+                "throughput_vs_ompl_host": _geomean(mine, "throughput_vs_ompl_host"),
                 "success_vs_ompl": float(np.mean([e["ours_on_ompl_problems"]["success_rate"] for e in mine]))
                 / max(float(np.mean([e["ompl"]["success_rate"] for e in mine])), 1e-9),
                 "path_jd_vs_ompl": float(np.median([r for e in mine for r in e["jd_ratios"]])) if mine else None,
             }
     return {
         "throughput_vs_ompl": math.exp(np.mean([math.log(e["throughput_vs_ompl"]) for e in entries])),
+        "throughput_vs_ompl_host": _geomean(entries, "throughput_vs_ompl_host"),
         "success_vs_ompl": float(np.mean([e["ours_on_ompl_problems"]["success_rate"] for e in entries]))
         / max(float(np.mean([e["ompl"]["success_rate"] for e in entries])), 1e-9),
         "path_jd_vs_ompl": float(np.median(jd)) if jd else None,

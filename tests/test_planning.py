@@ -1,5 +1,6 @@
 """Batched planners: IK goal sets, collision-free paths (dense re-check), PRM against SciPy's Dijkstra."""
 
+import dataclasses
 import importlib
 import json
 
@@ -29,6 +30,7 @@ CFG = PlannerConfig(
 )
 N = 6
 prm_module = importlib.import_module("planners.sampling.prm")  # the module, not the function of that name
+core = importlib.import_module("planners.sampling.core")
 
 
 @pytest.fixture(scope="module")
@@ -154,15 +156,50 @@ def test_batches_fitted_to_a_memory_budget_give_the_one_call_results(problems, o
     compile them: at the suite's lowest level a lane's rounding depends on the batch's size, and one
     problem of six took another branch of RRT-Connect.)"""
     keys = jax.random.split(jax.random.PRNGKey(5), N)
-    whole = batches.fit("rrtc", problems, keys, CFG, budget=2**40)
+    wide = dataclasses.replace(CFG, layout="wide")  # the layout whose memory grows with the batch
+    whole = batches.fit("rrtc", problems, keys, wide, budget=2**40)
     assert whole.size == N and whole.bytes > 0
     seen = []
     out, fitted, seconds = batches.solve_batches(
-        "rrtc", problems, keys, CFG, budget=int(whole.bytes / 2.5), progress=lambda d, t: seen.append((d, t))
+        "rrtc", problems, keys, wide, budget=int(whole.bytes / 2.5), progress=lambda d, t: seen.append((d, t))
     )
     assert fitted.size == 2 and fitted.bytes <= whole.bytes / 2.5 and seconds > 0
     assert seen == [(0, N), (2, N), (4, N), (6, N)]
-    one = solve("rrtc", problems, keys, CFG)
+    one = solve("rrtc", problems, keys, wide)
     np.testing.assert_array_equal(out.success, np.asarray(one.success))
     np.testing.assert_allclose(out.jd, np.asarray(one.jd), rtol=1e-5)
     np.testing.assert_allclose(out.path, np.asarray(one.path), atol=1e-5)
+
+
+@pytest.mark.parametrize("name", ["rrtc", "prm"])
+def test_the_loop_layout_answers_as_the_wide_one_a_thread_a_core(name, problems, optimized, monkeypatch):
+    """A CPU's layout (problems one after another, edges checked a block at a time up to a hit, the
+    calls over one thread a core) returns the wide layout's answers; progress moves call by call."""
+    keys = jax.random.split(jax.random.PRNGKey(5), N)
+    wide = solve(name, problems, keys, dataclasses.replace(CFG, layout="wide"))
+    monkeypatch.setattr(batches, "cores", lambda: 2)
+    seen = []
+    out, fitted, _ = batches.solve_batches(
+        name, problems, keys, dataclasses.replace(CFG, layout="loop"), 2**40, progress=lambda d, t: seen.append(d)
+    )
+    assert fitted.size == 1 and seen == list(range(N + 1))  # 6 problems, 2 threads, 8 calls a thread at most
+    np.testing.assert_array_equal(out.success, np.asarray(wide.success))
+    np.testing.assert_allclose(out.jd, np.asarray(wide.jd), rtol=1e-5)
+    np.testing.assert_allclose(out.path, np.asarray(wide.path), atol=1e-5)
+
+
+def test_an_edge_check_block_by_block_agrees_with_the_whole_edge_at_once(problems):
+    """Edges of 0 to 0.7 rad (past the 26 configurations a 0.5 rad step may check: refused) among the
+    poles: the loop layout's blocks give the wide check's answer, edge by edge."""
+    obstacles = jax.tree.map(lambda x: x[0], problems.obstacles)
+    k0, k1, k2 = jax.random.split(jax.random.PRNGKey(11), 3)
+    q0 = jax.random.uniform(k0, (256, 7), minval=panda.Q_MIN, maxval=panda.Q_MAX)
+    way = jax.random.normal(k1, (256, 7))
+    q1 = q0 + way / jnp.linalg.norm(way, axis=-1, keepdims=True) * jax.random.uniform(k2, (256, 1), maxval=0.7)
+    check = lambda cfg: jax.jit(jax.vmap(lambda a, b: core.edge_free(a, b, obstacles, cfg, cfg.step_samples)))  # noqa: E731
+    wide = np.asarray(check(dataclasses.replace(CFG, layout="wide"))(q0, q1))
+    loop = np.asarray(check(dataclasses.replace(CFG, layout="loop"))(q0, q1))
+    np.testing.assert_array_equal(loop, wide)
+    length = np.linalg.norm(np.asarray(q1 - q0), axis=-1)
+    assert not wide[length > 0.5 + CFG.resolution].any()  # too long for the step's samples: refused
+    assert 0.2 < wide.mean() < 0.9, wide.mean()  # both kinds of answer are there to agree on

@@ -4,7 +4,9 @@
     result = solve("rrtc", problems, keys, PlannerConfig())   # problems stacked along axis 0
 
 `rrt`, `rrtc` (RRT-Connect), `prm` and `lazyprm` are written for one problem (`core.Problem`) and
-batched here with `jax.vmap` under one `jax.jit`; see `core` for the shared pieces.
+batched here under one `jax.jit`: with `jax.vmap` in the `wide` layout (an accelerator's), with
+`lax.map`, one problem after another, in the `loop` layout (a CPU's; `PlannerConfig.layout`); see
+`core` for the shared pieces.
 """
 
 from functools import partial
@@ -45,4 +47,8 @@ def solve(name: str, problems: Problem, keys: jax.Array, cfg: PlannerConfig) -> 
     """Solve a batch of problems (stacked along axis 0) with planner `name`, one key per problem."""
     if name not in PLANNERS:
         raise ValueError(f"planner must be one of {', '.join(PLANNERS)}, got {name!r}")
-    return jax.vmap(lambda p, k: PLANNERS[name](p, k, cfg))(problems, keys)
+    cfg = cfg.resolved(jax.default_backend())
+    one = lambda p, k: PLANNERS[name](p, k, cfg)  # noqa: E731
+    if cfg.layout == "loop":  # one problem after another: none waits for the batch's slowest
+        return jax.lax.map(lambda a: one(*a), (problems, keys))
+    return jax.vmap(one)(problems, keys)

@@ -5,12 +5,17 @@ radius_samples` configurations of every problem at once (about 55 MB a problem a
 for 256), RRT about 5 MB. `solve_batches` compiles `solve` for the largest batch allowed, asks XLA how
 many bytes the call needs, and where that is over the budget compiles once more for the batch that
 fits (equal batches, the last padded by repeating problems, so one program serves them all). Each
-problem's result is the same whatever the batch (`jax.vmap` over independent problems).
+problem's result is the same whatever the batch (independent problems). In the `loop` layout (a
+CPU's) the problems are split over one thread a core, each running the compiled call on its share
+(XLA runs a call in the thread that makes it, so the cores work side by side); the budget is then
+shared by the threads' calls.
 """
 
 import math
+import os
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
 import jax
@@ -23,6 +28,7 @@ from planners.sampling.core import PlannerConfig, Problem
 GIB = 2**30
 CPU_BUDGET_GB = 4.0  # a CPU's default budget a call: with the process itself, under 8 GB
 ACCELERATOR_SHARE = 0.5  # an accelerator's default budget: this share of its memory
+CALLS_A_THREAD = 8  # the loop layout's calls a thread at the least (progress between them)
 
 
 class Fitted(NamedTuple):
@@ -90,17 +96,36 @@ def solve_batches(
     n = int(keys.shape[0])
     if progress is not None:
         progress(0, n)
-    fitted = fit(name, problems, keys, cfg, budget, most)
-    parts, seconds = [], 0.0
-    for lo in range(0, n, fitted.size):
-        hi = min(n, lo + fitted.size)
+    threads = cores() if cfg.resolved(jax.default_backend()).layout == "loop" else 1
+    threads = min(threads, n)
+    if threads > 1:  # the loop layout: small calls cost nothing more, and show progress
+        share = math.ceil(n / (threads * CALLS_A_THREAD))
+        most = share if most is None else min(most, share)
+    fitted = fit(name, problems, keys, cfg, budget // threads, most)
+    starts = list(range(0, n, fitted.size))
+
+    def call(lo):
         index = jnp.arange(lo, lo + fitted.size) % n
-        batch = jax.tree.map(lambda x, index=index: jnp.take(x, index, axis=0), (problems, keys))
-        tick = time.perf_counter()
+        batch = jax.tree.map(lambda x: jnp.take(x, index, axis=0), (problems, keys))
         out = jax.device_get(fitted.compiled(*batch))
-        seconds += time.perf_counter() - tick
-        parts.append(jax.tree.map(lambda x, k=hi - lo: np.asarray(x)[:k], out))
-        if progress is not None:
-            progress(hi, n)
+        return jax.tree.map(lambda x: np.asarray(x)[: min(n, lo + fitted.size) - lo], out)
+
+    tick, done = time.perf_counter(), 0
+    with ThreadPoolExecutor(threads) as pool:
+        parts = []
+        for lo, part in zip(starts, pool.map(call, starts), strict=True):  # in order, as each is done
+            parts.append(part)
+            done = min(n, lo + fitted.size)
+            if progress is not None:
+                progress(done, n)
+    seconds = time.perf_counter() - tick
     result = jax.tree.map(lambda *xs: np.concatenate(xs), *parts)
     return result, fitted, seconds
+
+
+def cores() -> int:
+    """The CPU cores this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)

@@ -23,6 +23,9 @@ from robots import collision, panda
 Q_MIN = panda.Q_MIN.astype(np.float32)
 Q_MAX = panda.Q_MAX.astype(np.float32)
 DOF = 7
+LAYOUTS = ("auto", "wide", "loop")
+SHORTER = 1e-3  # rad: a shortcut try that shortens the path by less counts as shortening nothing
+EDGE_BLOCK = 8  # the loop layout's configurations an edge check takes at a time (fastest on a 2-core CPU)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -40,12 +43,15 @@ class PlannerConfig:
     resolution: float = 0.02  # rad between checked configurations along an edge
     margin: float = 0.005  # m of clearance required of every checked configuration
     shortcut_tries: int = 128  # random shortcut attempts on the found path (0: none)
+    shortcut_patience: int = 32  # stop shortcutting after this many tries in a row that shortened nothing (0: never)
     shortcut_length: float = 3.0  # rad: longest edge a shortcut may make
     path_capacity: int = 256  # waypoints a returned path can hold
     goals: int = 8  # goal configurations from IK
     ik_seeds: int = 64
     ik_iters: int = 64
     distance_threshold: float = 0.05  # m: the goal region's radius d
+    layout: str = "auto"  # wide: problems vmapped, edges checked whole; loop: one problem after another,
+    # edges checked EDGE_BLOCK configurations at a time up to their first hit; auto: loop on a CPU, else wide
 
     def __post_init__(self):
         checks = [
@@ -61,15 +67,28 @@ class PlannerConfig:
             (self.resolution > 0, "planner.resolution must be > 0", self.resolution),
             (self.margin >= 0, "planner.margin must be >= 0", self.margin),
             (self.shortcut_tries >= 0, "planner.shortcut_tries must be >= 0", self.shortcut_tries),
+            (self.shortcut_patience >= 0, "planner.shortcut_patience must be >= 0", self.shortcut_patience),
             (self.path_capacity >= 2, "planner.path_capacity must be >= 2", self.path_capacity),
             (self.goals >= 1, "planner.goals must be >= 1", self.goals),
             (self.ik_seeds >= self.goals, "planner.ik_seeds must be >= planner.goals", self.ik_seeds),
             (self.ik_iters >= 1, "planner.ik_iters must be >= 1", self.ik_iters),
             (self.distance_threshold > 0, "planner.distance_threshold must be > 0", self.distance_threshold),
+            (self.layout in LAYOUTS, f"planner.layout must be one of {', '.join(LAYOUTS)}", self.layout),
         ]
         for ok, message, value in checks:
             if not ok:
                 raise ValueError(f"{message}, got {value!r}")
+
+    @property
+    def edge_block(self) -> int:
+        """Configurations an edge check takes at a time (0: the whole edge at once)."""
+        return EDGE_BLOCK if self.layout == "loop" else 0
+
+    def resolved(self, platform: str) -> "PlannerConfig":
+        """This config with `auto` made `loop` on a CPU and `wide` on an accelerator."""
+        if self.layout != "auto":
+            return self
+        return dataclasses.replace(self, layout="loop" if platform == "cpu" else "wide")
 
     @property
     def step_samples(self) -> int:
@@ -113,13 +132,36 @@ def config_free(q: jax.Array, obstacles: collision.Obstacles, margin: float) -> 
 
 
 def edge_free(q0, q1, obstacles, cfg: PlannerConfig, samples: int) -> jax.Array:
-    """True when q0 -> q1 is free at every `resolution` (both ends checked); False beyond `samples`."""
+    """True when q0 -> q1 is free at every `resolution` (both ends checked); False beyond `samples`.
+
+    In the `loop` layout the configurations are checked `EDGE_BLOCK` at a time from q0, only as many
+    as the edge needs, up to the first hit (the fastest on a CPU); else all `samples` at once (one
+    wide operation: the fastest under `vmap` on an accelerator). The answer is the same either way."""
     needed = jnp.ceil(jnp.linalg.norm(q1 - q0) / cfg.resolution)
-    k = jnp.arange(samples, dtype=q0.dtype)
-    t = jnp.minimum(k / jnp.maximum(needed, 1.0), 1.0)
-    qs = q0 + t[:, None] * (q1 - q0)
-    hits = jax.vmap(lambda q: collision.in_collision(q, obstacles, cfg.margin))(qs)
-    return ~jnp.any(hits & (k <= needed)) & (needed <= samples - 1)
+    hit = lambda q: collision.in_collision(q, obstacles, cfg.margin)  # noqa: E731
+    block = min(cfg.edge_block, samples)
+    if block <= 0 or block >= samples:
+        k = jnp.arange(samples, dtype=q0.dtype)
+        t = jnp.minimum(k / jnp.maximum(needed, 1.0), 1.0)
+        hits = jax.vmap(hit)(q0 + t[:, None] * (q1 - q0))
+        return ~jnp.any(hits & (k <= needed)) & (needed <= samples - 1)
+    offsets = jnp.arange(block, dtype=q0.dtype)
+    last = jnp.minimum(needed, samples - 1)
+
+    def cond(c):
+        start, blocked = c
+        return ~blocked & (start <= last)
+
+    def body(c):
+        start, _ = c
+        k = start + offsets
+        t = jnp.minimum(k / jnp.maximum(needed, 1.0), 1.0)
+        hits = jax.vmap(hit)(q0 + t[:, None] * (q1 - q0))
+        return start + block, jnp.any(hits & (k <= last))
+
+    too_long = needed > samples - 1  # refused unchecked
+    _, blocked = jax.lax.while_loop(cond, body, (jnp.zeros((), q0.dtype), too_long))
+    return ~blocked
 
 
 def goal_set(target, obstacles, key, cfg: PlannerConfig, hint: jax.Array | None = None):
@@ -212,10 +254,28 @@ def finish(problem: Problem, path, length, success, iterations, key, cfg: Planne
 def better_goal(problem: Problem, path, length, cfg: PlannerConfig):
     """End the path at the goal configuration nearest its last-but-one waypoint, if the edge is free."""
     before = path[jnp.maximum(length - 2, 0)]
-    free = jax.vmap(lambda g: edge_free(before, g, problem.obstacles, cfg, cfg.shortcut_samples))(problem.goals)
-    cost = jnp.where(free & problem.goal_ok, jnp.linalg.norm(problem.goals - before, axis=-1), jnp.inf)
-    best = jnp.argmin(cost)
-    better = (length >= 2) & (cost[best] < jnp.linalg.norm(path[length - 1] - before) - 1e-6)
+    now = jnp.linalg.norm(path[length - 1] - before) - 1e-6
+    dist = jnp.linalg.norm(problem.goals - before, axis=-1)
+    edge = lambda g: edge_free(before, g, problem.obstacles, cfg, cfg.shortcut_samples)  # noqa: E731
+    if cfg.edge_block:  # the loop layout: the candidates nearest first, up to the first free edge
+        order = jnp.argsort(jnp.where(problem.goal_ok, dist, jnp.inf), stable=True)
+
+        def cond(c):
+            k, found = c
+            g = order[jnp.minimum(k, order.shape[0] - 1)]
+            return (found < 0) & (k < order.shape[0]) & problem.goal_ok[g] & (dist[g] < now)
+
+        def body(c):
+            k, _ = c
+            return k + 1, jnp.where(edge(problem.goals[order[k]]), order[k], -1)
+
+        _, found = jax.lax.while_loop(cond, body, (jnp.int32(0), jnp.int32(-1)))
+        better, best = (length >= 2) & (found >= 0), jnp.maximum(found, 0)
+    else:
+        free = jax.vmap(edge)(problem.goals)
+        cost = jnp.where(free & problem.goal_ok, dist, jnp.inf)
+        best = jnp.argmin(cost)
+        better = (length >= 2) & (cost[best] < now)
     return jnp.where(better, path.at[length - 1].set(problem.goals[best]), path)
 
 
@@ -253,12 +313,21 @@ def shortcut(path, length, obstacles, key, cfg: PlannerConfig):
         out = jnp.where((idx == i + 1)[:, None], a, jnp.where((idx == i + 2)[:, None], b, path[src]))
         return jnp.where(ok, out, path), jnp.where(ok, new_length, length)
 
-    def body(t, carry):
-        path, length = carry
-        k = jax.random.fold_in(key, t)
-        return jax.lax.cond(t % 2 == 0, vertices, points, path, length, k)
+    def jd(path, length):
+        return jnp.sum(jnp.where(idx[:-1] < length - 1, jnp.linalg.norm(path[1:] - path[:-1], axis=-1), 0.0))
 
-    return jax.lax.fori_loop(0, cfg.shortcut_tries, body, (path, length))
+    def cond(carry):
+        t, idle, _, _ = carry
+        return (t < cfg.shortcut_tries) & ((idle < cfg.shortcut_patience) | (cfg.shortcut_patience == 0))
+
+    def body(carry):
+        t, idle, path, length = carry
+        new_path, new_length = jax.lax.cond(t % 2 == 0, vertices, points, path, length, jax.random.fold_in(key, t))
+        gain = jd(path, length) - jd(new_path, new_length)
+        return t + 1, jnp.where(gain > SHORTER, 0, idle + 1), new_path, new_length
+
+    _, _, path, length = jax.lax.while_loop(cond, body, (jnp.int32(0), jnp.int32(0), path, length))
+    return path, length
 
 
 def dense_path_free(path, length, obstacles, resolution: float = 0.002, samples: int = 2048) -> jax.Array:
