@@ -7,6 +7,8 @@ and Kavraki, 2000) checks nodes only, searches the unchecked roadmap and checks 
 shortest path found, removing the colliding ones and searching again.
 """
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 
@@ -90,9 +92,12 @@ def prm(problem: Problem, key: jax.Array, cfg: PlannerConfig) -> Result:
     k_map, k_short = jax.random.split(key)
     verts, ok, nbr, cand, lengths = roadmap(problem, k_map, cfg)
 
+    whole = dataclasses.replace(cfg, layout="wide")  # thousands of edges side by side: checked whole in
+    # either layout (a block-by-block loop would wait, edge beside edge, for the longest free one)
+
     def check(args):  # the candidate edges of one vertex
         a, ends = args
-        return jax.vmap(lambda b: edge_free(a, b, problem.obstacles, cfg, cfg.radius_samples))(ends)
+        return jax.vmap(lambda b: edge_free(a, b, problem.obstacles, whole, cfg.radius_samples))(ends)
 
     edge_ok = cand & jax.lax.map(check, (verts, verts[nbr]), batch_size=cfg.edge_chunk)
     w = _weights(verts.shape[0], nbr, edge_ok, lengths)
