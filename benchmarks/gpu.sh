@@ -16,7 +16,9 @@
 #                                       step (train_throughput_solve.json)
 #   bash benchmarks/gpu.sh next         the parts above whose figures are missing, in order, while the call
 #                                       has time (a part that leaves its figures missing twice ends it)
-#   bash benchmarks/gpu.sh status       which figures exist (and of which card, when) and which are missing
+#   bash benchmarks/gpu.sh status       which figures exist (and of which card, when) and which are missing;
+#                                       the checkout's benchmarks/results count where a GPU measured them in
+#                                       the last GPU_FRESH_DAYS (default 3), so a fresh machine goes on from them
 # A call's seconds (GPU_CALL_S, default 560: a call is 600 s, less the install and the copy back) bound
 # every step; a step that would start with under 20 s left is skipped. State that outlives a call of the
 # same warm machine lives in $MJXRL_GPU_STATE (default /tmp/mjxrl_gpu, outside the checkout that
@@ -77,7 +79,7 @@ else
 fi
 
 part_speed() {  # train_throughput writes its JSON after each trainer
-  step 80 python benchmarks/env_throughput.py "${envs[@]}" --out "$results" --overwrite
+  step 150 python benchmarks/env_throughput.py "${envs[@]}" --out "$results" --overwrite
   publish env_throughput.json
   step 480 python benchmarks/train_throughput.py --scale "$train_scale" --only ppo brax_ppo sac brax_sac \
     --out "$results" --overwrite
@@ -127,11 +129,30 @@ part_tmp_rl() {
 
 status() {  # one line a figure: present (card, date) or missing; `next` reads the first missing part
   python - "$results" "$smoke" <<'PY'
+import datetime
 import json
+import os
 import sys
 from pathlib import Path
 
 results, smoke = Path(sys.argv[1]), sys.argv[2] == "1"
+shipped = Path(os.environ.get("MJXRL_GPU_SHIPPED", "benchmarks/results"))  # a GPU's of the last GPU_FRESH_DAYS count
+fresh = datetime.timedelta(days=float(os.environ.get("GPU_FRESH_DAYS", "3")))
+
+
+def found(name):
+    """The figure's file: this machine's state first, else the checkout's if a GPU measured it lately."""
+    path = results / name
+    if path.is_file() or smoke:
+        return path
+    try:
+        record = json.loads((shipped / name).read_text())
+        when = datetime.datetime.fromisoformat(record["date"])
+        gpu = record["device"]["platform"] == "gpu"
+    except (OSError, KeyError, ValueError, TypeError):
+        return path
+    return shipped / name if gpu and datetime.datetime.now(datetime.UTC) - when <= fresh else path
+
 s = "_smoke" if smoke else ""
 parts = {  # part: its figures
     "speed": ["env_throughput.json", "train_throughput.json:ppo,brax_ppo,sac,brax_sac"],
@@ -147,7 +168,7 @@ missing = []
 for part, names in parts.items():
     for entry in names:
         name, _, keys = entry.partition(":")  # a file, and the trainers it must hold
-        path = results / name
+        path = found(name)
         if not path.is_file():
             print(f"{part:11s} {name:28s} missing")
             missing.append(part)
@@ -167,7 +188,8 @@ for part, names in parts.items():
                 missing.append(part)
         else:
             extra = "done"
-        print(f"{part:11s} {name:28s} {device}, {record.get('date', '?')[:16]}, {extra}")
+        where = "" if path.parent == results else " (the checkout's)"
+        print(f"{part:11s} {name:28s} {device}, {record.get('date', '?')[:16]}, {extra}{where}")
 print("next: " + (missing[0] if missing else "none"))
 PY
 }

@@ -29,6 +29,7 @@ def gpu_sh(tmp_path: Path, *args: str, smoke: bool = True, **env: str) -> subpro
         "MJXRL_GPU_STATE": str(tmp_path / "state"),
         "OUT": str(tmp_path / "out"),
         "SMOKE": "1" if smoke else "0",
+        "MJXRL_GPU_SHIPPED": str(tmp_path / "shipped"),  # no figures of the checkout unless a test writes some
         **env,
     }
     return subprocess.run(["bash", str(SCRIPT), *args], env=environ, capture_output=True, text=True, timeout=3600)
@@ -39,9 +40,9 @@ def record(path: Path, device: str = "NVIDIA H100", **fields) -> None:
     path.write_text(json.dumps({"date": "2026-12-21T10:00:00+00:00", "device": {"device_kind": device}, **fields}))
 
 
-def status(tmp_path: Path) -> dict[str, str]:
+def status(tmp_path: Path, **env: str) -> dict[str, str]:
     """{file: its status line's tail} and {'next': part} of `gpu.sh status`."""
-    done = gpu_sh(tmp_path, "status", smoke=False)
+    done = gpu_sh(tmp_path, "status", smoke=False, **env)
     assert done.returncode == 0, done.stderr
     lines = done.stdout.strip().splitlines()
     out = {"next": lines[-1].removeprefix("next: ")}
@@ -102,7 +103,7 @@ def test_next_ends_the_call_when_a_part_leaves_its_figures_missing(tmp_path):
     assert [w.split()[4] for w in would] == ["benchmarks/env_throughput.py", "benchmarks/train_throughput.py"]
     assert "--num-envs 1024 4096 16384" in would[0] and "--scale gpu_short" in would[1]
     bounds = [int(w.rsplit("(at most ", 1)[1].split()[0]) for w in would]
-    assert bounds[0] == 80 and 280 <= bounds[1] <= 300  # its own 480 s capped by the call's 300
+    assert bounds[0] == 150 and 280 <= bounds[1] <= 300  # its own 480 s capped by the call's 300
     assert "== speed is still missing figures; next call continues it" in lines
 
 
@@ -138,3 +139,29 @@ def test_every_part_returns_its_figures_at_smoke_sizes(tmp_path_factory, part):
     for name in returned:
         if name.endswith(".json"):
             assert json.loads((out / name).read_text())["device"]["platform"] == "cpu"
+
+
+def test_status_counts_the_checkouts_figures_a_gpu_measured_lately(tmp_path):
+    """A fresh machine's state is empty: the checkout's GPU figures of the last GPU_FRESH_DAYS count as
+    done, a CPU's or older ones do not."""
+    import datetime
+
+    shipped = tmp_path / "shipped"
+    now = datetime.datetime.now(datetime.UTC)
+    lately, long_ago = now.isoformat(), (now - datetime.timedelta(days=5)).isoformat()
+    gpu = {"platform": "gpu", "device_kind": "NVIDIA H200"}
+    (shipped).mkdir()
+    (shipped / "env_throughput.json").write_text(json.dumps({"date": lately, "device": gpu}))
+    trainers = {k: {} for k in ("ppo", "brax_ppo", "sac", "brax_sac")}
+    (shipped / "train_throughput.json").write_text(json.dumps({"date": lately, "device": gpu, "results": trainers}))
+    for name in ("compile_profile.json", "planners.json", "collision_throughput.json"):
+        (shipped / name).write_text(json.dumps({"date": lately, "device": gpu}))
+    (shipped / "grid_vi.json").write_text(json.dumps({"date": long_ago, "device": gpu}))
+    s = status(tmp_path)
+    assert s["speed/env_throughput.json"].endswith("done (the checkout's)"), s
+    assert s["next"] == "compile" and s["compile/grid_vi.json"] == "missing", s  # five days old
+    (shipped / "grid_vi.json").write_text(json.dumps({"date": lately, "device": {"platform": "cpu"}}))
+    assert status(tmp_path)["next"] == "compile"  # a CPU's figure
+    assert status(tmp_path, GPU_FRESH_DAYS="10")["next"] == "compile"  # still the CPU's
+    (shipped / "grid_vi.json").write_text(json.dumps({"date": long_ago, "device": gpu}))
+    assert status(tmp_path, GPU_FRESH_DAYS="10")["next"] == "safety"
