@@ -11,6 +11,7 @@ Values: integers (`100000`, `1e5`, `100_000`), numbers, `true`/`false`, strings,
 """
 
 import dataclasses
+import importlib.metadata
 import inspect
 import os
 import re
@@ -267,6 +268,16 @@ def _peer_failed(e: Exception) -> bool:
     return os.environ.get("MJXRL_DISTRIBUTED") == "1" and type(e).__name__ == "JaxRuntimeError"
 
 
+def version() -> str:
+    """The installed package's version (the source tree's, when it runs uninstalled)."""
+    try:
+        return importlib.metadata.version("mjxrl")
+    except importlib.metadata.PackageNotFoundError:
+        pyproject = Path(__file__).resolve().parents[1] / "pyproject.toml"
+        found = re.search(r'^version = "([^"]+)"', pyproject.read_text(), re.M) if pyproject.is_file() else None
+        return found.group(1) if found else "unknown"
+
+
 def _terminate(signum, frame):  # a scheduler's SIGTERM is handled as Ctrl-C
     raise KeyboardInterrupt
 
@@ -276,6 +287,9 @@ def main(body: Callable[[list[str]], int | None], usage: Callable[[], str], argv
     user can act on: a missing file, say) prints one line and returns 2; Ctrl-C or SIGTERM prints one
     line (what was kept, and how to go on where the command says) and returns 130."""
     argv = sys.argv[1:] if argv is None else list(argv)
+    if "--version" in argv:
+        print(f"mjxrl {version()}")
+        return 0
     if any(a in ("-h", "--help") for a in argv):
         print(usage())
         return 0

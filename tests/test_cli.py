@@ -79,3 +79,45 @@ def test_the_run_directory_is_our_own_key_and_hydras_name_reads_as_it_with_a_not
     assert str(config.load([]).run_dir).startswith("outputs/")
     # a key given twice takes its last value (a table's row overrides its scale's settings so)
     assert config.load(["algo.num_envs=4", "algo.num_envs=8"]).algo.num_envs == 8
+
+
+def test_python_m_mjxrl_lists_the_commands_and_every_command_says_its_version():
+    """`python -m mjxrl` names each command of `mjxrl.COMMANDS` with its docstring's first line; the
+    package and each command answer `--version` with pyproject's version; an unknown command is one line."""
+    import importlib
+    import tomllib
+
+    from mjxrl import COMMANDS
+
+    expected = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    run = lambda *a: subprocess.run([sys.executable, "-m", "mjxrl", *a], capture_output=True, text=True, env=env)  # noqa: E731
+    listed = run()
+    assert listed.returncode == 0 and listed.stdout.startswith(f"mjxrl {expected}:"), listed
+    for name in COMMANDS:
+        module = importlib.import_module(f"mjxrl.{name}")
+        line = next(x for x in listed.stdout.splitlines() if x.split()[:1] == [name])
+        assert line.split(None, 1)[1] == module.__doc__.strip().splitlines()[0], line
+    assert run("--version").stdout == f"mjxrl {expected}\n"
+    bogus = run("bogus")
+    assert bogus.returncode == 2 and bogus.stdout == ""
+    assert bogus.stderr == f"error: unknown command 'bogus'; commands: {', '.join(COMMANDS)}\n"
+
+
+@pytest.mark.parametrize("name", ["train", "evaluate", "export", "plan", "navigate", "plot", "reproduce"])
+def test_every_command_answers_version(name, capsys):
+    import importlib
+    import tomllib
+
+    expected = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    assert importlib.import_module(f"mjxrl.{name}").main(["--version"]) == 0
+    assert capsys.readouterr().out == f"mjxrl {expected}\n"
+
+
+def test_the_repository_has_the_license_its_package_names():
+    import tomllib
+
+    named = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["license"]["text"]
+    text = (ROOT / "LICENSE").read_text()
+    assert named == "Apache-2.0" and "Apache License" in text and "Version 2.0, January 2004" in text
+    assert "END OF TERMS AND CONDITIONS" in text

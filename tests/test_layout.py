@@ -68,6 +68,8 @@ def test_commands_are_thin_doors_that_nothing_imports():
     assert not offending, offending
     for path in sorted((ROOT / "mjxrl").glob("*.py")):
         text = path.read_text()
+        if path.stem == "__main__":  # `python -m mjxrl`: the overview, and a door to the commands
+            continue
         if path.stem in COMMANDS:
             assert "def main(" in text and len(text.splitlines()) <= 90, (path.name, len(text.splitlines()))
         else:
