@@ -13,6 +13,7 @@ Values: integers (`100000`, `1e5`, `100_000`), numbers, `true`/`false`, strings,
 import dataclasses
 import importlib.metadata
 import inspect
+import math
 import os
 import re
 import signal
@@ -62,6 +63,15 @@ def _inner(annotation: Any) -> tuple[Any, bool]:
     return annotation, False
 
 
+INT_MAX = 2**31 - 1  # JAX's integers are 32-bit unless x64 is on: every count a program holds fits one
+
+
+def _int32(number: int, key: str, value: Any) -> int:
+    if not -INT_MAX - 1 <= number <= INT_MAX:
+        raise UsageError(f"{key} must be at most {INT_MAX:,} in size (a 32-bit integer), got {value!r}")
+    return number
+
+
 def convert(value: Any, annotation: Any, key: str) -> Any:
     """`value` (a command-line string, or a YAML scalar) as `annotation`, or a UsageError."""
     kind, optional = _inner(annotation)
@@ -82,21 +92,24 @@ def convert(value: Any, annotation: Any, key: str) -> Any:
         if isinstance(value, bool):
             raise UsageError(f"{key} must be an integer, got {value!r}")
         if isinstance(value, int):
-            return value
+            return _int32(value, key, value)
         try:
             number = float(str(value).replace("_", "")) if not isinstance(value, float) else value
         except ValueError:
             raise UsageError(f"{key} must be an integer, got {value!r}") from None
-        if not number.is_integer():
+        if not math.isfinite(number) or not number.is_integer():
             raise UsageError(f"{key} must be an integer, got {value!r}")
-        return int(number)
+        return _int32(int(number), key, value)
     if kind is float:
         if isinstance(value, bool):
             raise UsageError(f"{key} must be a number, got {value!r}")
         try:
-            return float(str(value).replace("_", "")) if not isinstance(value, int | float) else float(value)
-        except ValueError:
+            number = float(str(value).replace("_", "")) if not isinstance(value, int | float) else float(value)
+        except (ValueError, OverflowError):
             raise UsageError(f"{key} must be a number, got {value!r}") from None
+        if not math.isfinite(number):
+            raise UsageError(f"{key} must be a finite number, got {value!r}")
+        return number
     if kind is Path:
         return Path(str(value))
     if kind is str:
