@@ -162,6 +162,8 @@ def parse(spec: type, argv: list[str], sections: dict[str, Any] | None = None) -
     for key, value in split(argv):
         head, dot, rest = key.partition(".")
         if dot and head in sections:
+            if rest in parts[head]:
+                raise UsageError(f"{key} is given twice")
             parts[head][rest] = value
         elif key in own:
             raise UsageError(f"{key} is given twice")

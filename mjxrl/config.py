@@ -141,6 +141,17 @@ def choices(overrides: list[str]) -> dict[str, str]:
     return _choices(_pairs(overrides))
 
 
+def once(words: list[str]) -> None:
+    """A key given twice among a user's words is a slip (the last would win without a word): refused.
+    (A table's row may override its scale's keys: `reproduction` loads those words without this.)"""
+    seen: dict[str, str] = {}
+    for word in words:
+        key = word.partition("=")[0]
+        if "=" in word and key in seen:
+            raise ConfigError(f"{key} is given twice ({seen[key]}, {word}); give it once")
+        seen[key] = word
+
+
 def load(overrides: list[str], run_dir: Path | None = None) -> Config:
     """A checked Config of `key=value` words; `run_dir` when the words name none (default
     outputs/DATE/TIME)."""

@@ -22,6 +22,8 @@ ROOT = Path(__file__).resolve().parents[1]
         (["bogus=1"], "unknown config key 'bogus'; top-level keys: seed"),
         (["algo.num_envs=0"], "algo.num_envs must be > 0, got 0"),
         (["algo.num_envs=many"], "algo.num_envs must be an integer, got 'many'"),
+        (["seed=1", "seed=2"], "seed is given twice (seed=1, seed=2); give it once"),
+        (["env.shaping=0", "algo=td3", "env.shaping=5"], "env.shaping is given twice (env.shaping=0, env.shaping=5)"),
         (["algo.total_steps=1e15"], "algo.total_steps must be at most 2,147,483,647 in size (a 32-bit integer)"),
         (["seed=-3000000000"], "seed must be at most 2,147,483,647 in size (a 32-bit integer), got '-3000000000'"),
         (["algo.total_steps=inf"], "algo.total_steps must be an integer, got 'inf'"),

@@ -202,7 +202,8 @@ def test_several_processes_refuse_what_they_cannot_split_in_one_line(tmp_path):
         assert code == 2, err[-2000:]
         assert err.strip().splitlines()[-1].startswith("error: devices=1 on 2 processes"), err[-2000:]
     # 6 envs on 4 devices
-    words = [*TINY_OMNI, "algo.num_envs=6", "algo.num_minibatches=1", "devices=all", f"run_dir={tmp_path}/b"]
+    tiny = [w for w in TINY_OMNI if not w.startswith(("algo.num_envs=", "algo.num_minibatches="))]
+    words = [*tiny, "algo.num_envs=6", "algo.num_minibatches=1", "devices=all", f"run_dir={tmp_path}/b"]
     for code, err in finish(launch(words, devices_each=2)):
         assert code == 2, err[-2000:]
         assert "neither is a multiple of 4" in err.strip().splitlines()[-1], err[-2000:]
