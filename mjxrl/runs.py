@@ -135,6 +135,8 @@ def check_start(cfg: config.Config) -> None:
     holds no run; `resume=true` needs checkpoints (or a new, empty directory, where the run simply
     starts)."""
     where = RunDir(cfg.run_dir)
+    if where.path.exists() and not where.path.is_dir():
+        raise UsageError(f"run_dir={cfg.run_dir} is a file, not a directory; choose a directory for the run")
     steps = checkpoint_steps(where.checkpoints)
     if steps and not cfg.run.resume:
         raise UsageError(
@@ -158,7 +160,7 @@ def check_saved_config(cfg: config.Config, resumable: tuple[str, ...] = ()) -> N
     """A resume's configuration against the one its directory was trained with (`check_resumable`)."""
     where = RunDir(cfg.run_dir)
     if cfg.run.resume and where.config.is_file() and checkpoint_steps(where.checkpoints):
-        check_resumable(yaml.safe_load(where.config.read_text()), cfg, resumable)
+        check_resumable(saved_config(where.config), cfg, resumable)
 
 
 class Run(NamedTuple):
@@ -179,11 +181,31 @@ class Run(NamedTuple):
         return jax.tree_util.Partial(jax.jit(self.learner.policy), self.state)
 
 
+def saved_config(path: Path) -> dict:
+    """A run's `config.yaml` as a mapping, or one line saying why it cannot be read."""
+    try:
+        saved = yaml.safe_load(path.read_text())
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise UsageError(
+            f"{path} is not a readable run config ({first}); was it written by python -m mjxrl.train?"
+        ) from None
+    if not isinstance(saved, dict):
+        raise UsageError(f"{path} is not a run config (a mapping of the run's settings), got {type(saved).__name__}")
+    return saved
+
+
 def read_config(run_dir: Path) -> config.Config:
     path = RunDir(run_dir).config
     if not path.is_file():
         raise UsageError(f"{run_dir} holds no config.yaml; pass the directory of a python -m mjxrl.train run")
-    return config.from_saved(yaml.safe_load(path.read_text()), Path(run_dir))
+    saved = saved_config(path)
+    try:
+        return config.from_saved(saved, Path(run_dir))
+    except UsageError:
+        raise
+    except (KeyError, TypeError, ValueError, AttributeError) as e:
+        raise UsageError(f"{path} is not a run config this version reads ({type(e).__name__}: {e})") from None
 
 
 def load(run_dir: Path, seed_index: int = 0) -> Run:

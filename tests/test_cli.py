@@ -128,3 +128,31 @@ def test_the_repository_has_the_license_its_package_names():
     text = (ROOT / "LICENSE").read_text()
     assert named == "Apache-2.0" and "Apache License" in text and "Version 2.0, January 2004" in text
     assert "END OF TERMS AND CONDITIONS" in text
+
+
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ("a: [1\n", "is not a readable run config (while parsing a flow sequence)"),
+        ("- 1\n- 2\n", "is not a run config (a mapping of the run's settings), got list"),
+        ("env: {name: panda}\nrun: 3\n", "is not a run config this version reads (KeyError: 'algo')"),
+    ],
+)
+def test_a_corrupt_run_config_is_one_line(tmp_path, text, expected, capsys):
+    from mjxrl import evaluate
+
+    (tmp_path / "config.yaml").write_text(text)
+    assert evaluate.main([f"run={tmp_path}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0] == f"error: {tmp_path / 'config.yaml'} {expected}" + (
+        "; was it written by python -m mjxrl.train?" if "readable" in expected else ""
+    ), err
+
+
+def test_a_run_dir_that_is_a_file_is_one_line(tmp_path, capsys):
+    mine = tmp_path / "notes.txt"
+    mine.write_text("mine")
+    assert train.main([f"run_dir={mine}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"error: run_dir={mine} is a file, not a directory; choose a directory for the run"], err
+    assert mine.read_text() == "mine"
