@@ -118,7 +118,67 @@ def load_table(name: str) -> dict:
     for key in ("envs", "algos", "seeds", "rows", "scales"):
         if key not in table:
             raise UsageError(f"{path}: the table needs a '{key}' entry")
+    _check_table(table, path)
     return table
+
+
+def _words(value) -> bool:
+    return isinstance(value, list) and all(isinstance(w, str) for w in value)
+
+
+def _check_table(table: dict, path: Path) -> None:
+    """Each entry of a table file of the type `cells` reads, or one line naming the entry."""
+
+    def need(ok: bool, where: str, what: str, value) -> None:
+        if not ok:
+            raise UsageError(f"{path}: {where} must be {what}, got {value!r}")
+
+    def names(value, where):
+        need(_words(value) and bool(value), where, "a list of names, [a, b, ...]", value)
+
+    def seeds(value, where):
+        ok = (
+            isinstance(value, list)
+            and bool(value)
+            and all(isinstance(x, int) and not isinstance(x, bool) for x in value)
+        )
+        need(ok, where, "a list of integer seeds, [0, 1, ...]", value)
+
+    names(table["envs"], "envs")
+    names(table["algos"], "algos")
+    seeds(table["seeds"], "seeds")
+    rows = table["rows"]
+    need(isinstance(rows, dict) and bool(rows), "rows", "a mapping of row names to lists of key=value words", rows)
+    for row, words in rows.items():
+        need(words is None or _words(words), f"rows.{row}", "a list of key=value words", words)
+    need(
+        isinstance(table["scales"], dict) and bool(table["scales"]),
+        "scales",
+        "a mapping of scale names",
+        table["scales"],
+    )
+    for name, scale in table["scales"].items():
+        need(isinstance(scale, dict), f"scales.{name}", "a mapping (train, evaluate, envs, ...)", scale)
+        for key in ("envs", "algos"):
+            if key in scale:
+                names(scale[key], f"scales.{name}.{key}")
+        if "seeds" in scale:
+            seeds(scale["seeds"], f"scales.{name}.seeds")
+        if "train" in scale:
+            need(_words(scale["train"]), f"scales.{name}.train", "a list of key=value words", scale["train"])
+        if "rows" in scale:
+            ok = _words(scale["rows"]) or isinstance(scale["rows"], dict)
+            need(ok, f"scales.{name}.rows", "a list of the table's row names, or a mapping of rows", scale["rows"])
+        if "evaluate" in scale:
+            need(
+                isinstance(scale["evaluate"], dict),
+                f"scales.{name}.evaluate",
+                "a mapping of evaluate keys",
+                scale["evaluate"],
+            )
+        per_algo = scale.get("algo_train", {})
+        ok = isinstance(per_algo, dict) and all(_words(v) for v in per_algo.values())
+        need(ok, f"scales.{name}.algo_train", "a mapping of algorithms to lists of key=value words", per_algo)
 
 
 def cells(table: dict, name: str, scale: str, root: Path, only: tuple[str, ...] = (), devices: str = "1") -> list[Cell]:

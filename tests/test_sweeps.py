@@ -267,3 +267,38 @@ def test_plan_true_prints_the_programs_and_runs_nothing(tmp_path, capsys):
     assert len(programs) == 4 and "36 cells x 1 seed(s) = 36 lanes" in programs[0], programs
     assert "traced: max_speed, reward" in programs[0] and "no earlier run" in out[2]
     assert not (tmp_path / "runs").exists() and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "where, value",
+    [
+        (("seeds",), 1),
+        (("seeds",), [0, "one"]),
+        (("envs",), "panda"),
+        (("algos",), [1, 2]),
+        (("rows",), ["ours"]),
+        (("rows", "ours"), "env.shaping=10"),
+        (("scales",), []),
+        (("scales", "cpu"), "fast"),
+        (("scales", "cpu", "train"), "algo.num_envs=16"),
+        (("scales", "cpu", "seeds"), 0),
+        (("scales", "cpu", "rows"), 3),
+        (("scales", "cpu", "evaluate"), [100]),
+        (("scales", "cpu", "algo_train"), {"sac": "algo.num_envs=8"}),
+    ],
+)
+def test_a_table_file_entry_of_the_wrong_type_is_one_line_naming_it(tmp_path, where, value, capsys):
+    """The shipped safety table with one entry of the wrong type: one line naming the entry, exit 2."""
+    from mjxrl import reproduce
+
+    table = yaml.safe_load((config.CONFIG_DIR / "table" / "safety.yaml").read_text())
+    node = table
+    for key in where[:-1]:
+        node = node[key]
+    node[where[-1]] = value
+    path = tmp_path / "t.yaml"
+    path.write_text(yaml.safe_dump(table))
+    assert reproduce.main([f"table={path}", "scale=cpu", f"runs={tmp_path}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"error: {path}: {'.'.join(where)} must be "), err
+    assert err[0].endswith(f"got {value!r}"), err
