@@ -17,6 +17,8 @@ from pathlib import Path
 
 from mjxrl import cli, curves
 
+FIGURES = (".png", ".pdf", ".svg", ".jpg")  # the kinds of file a figure is written as
+
 
 @dataclasses.dataclass(frozen=True)
 class PlotArgs:
@@ -29,6 +31,14 @@ class PlotArgs:
             raise ValueError("runs=DIR[,DIR...] names at least one run directory")
         if self.labels and len(self.labels) != len(self.runs):
             raise ValueError(f"labels names {len(self.labels)} runs, runs names {len(self.runs)}")
+        if self.out is not None:
+            if self.out.is_dir():
+                raise ValueError(f"out={self.out} is a directory; name the figure's file (out={self.out}/curves.png)")
+            if self.out.suffix.lower() not in FIGURES:
+                raise ValueError(f"out must name a {', '.join(FIGURES)} file, got {str(self.out)!r}")
+            blocked = next((p for p in self.out.parents if p.exists() and not p.is_dir()), None)
+            if blocked is not None:
+                raise ValueError(f"out={self.out} lies under {blocked}, which is a file")
 
 
 def default_out(run_dirs: list[Path]) -> Path:

@@ -156,3 +156,18 @@ def test_a_run_dir_that_is_a_file_is_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert err == [f"error: run_dir={mine} is a file, not a directory; choose a directory for the run"], err
     assert mine.read_text() == "mine"
+
+
+def test_a_figure_path_of_the_wrong_kind_is_one_line(tmp_path, capsys):
+    from mjxrl import plot
+
+    note = tmp_path / "notes.txt"
+    note.write_text("mine")
+    for out, expected in [
+        (tmp_path, f"out={tmp_path} is a directory; name the figure's file (out={tmp_path}/curves.png)"),
+        (tmp_path / "curves.txt", f"out must name a .png, .pdf, .svg, .jpg file, got '{tmp_path / 'curves.txt'}'"),
+        (note / "c.png", f"out={note / 'c.png'} lies under {note}, which is a file"),
+    ]:
+        assert plot.main([f"runs={tmp_path}", f"out={out}"]) == 2
+        assert capsys.readouterr().err.strip().splitlines() == [f"error: {expected}"]
+    assert note.read_text() == "mine"
