@@ -343,18 +343,30 @@ def plan_lines(todo: list[Cell], built: list, previous: dict | None) -> list[str
     return lines
 
 
-def _check_output(path: Path, root: Path, overwrite: bool) -> None:
-    """An existing table JSON is replaced only when it is this table's own (every cell it lists lies
-    under this table's and scale's run root and holds its run: a continuation, or another row of the
-    same table) or with `overwrite=true`."""
-    if overwrite or not path.is_file():
+def _check_output(path: Path, root: Path, overwrite: bool, table: str) -> None:
+    """The table's files (`path`, the JSON, and the `.md` and `_curves.png` beside it) are replaced only
+    when the JSON is this table's own (it names the table, and every cell it lists lies under this
+    table's and scale's run root and holds its run: a continuation, or another row of the same table)
+    or with `overwrite=true`; a `.md` or figure of that name without the table's JSON is a user's."""
+    if overwrite:
+        return
+    beside = [path.with_suffix(".md"), path.with_name(f"{path.stem}_curves.png")]
+    if not path.is_file():
+        held = [str(p) for p in beside if p.exists()]
+        if held:
+            raise UsageError(
+                f"{', '.join(held)} exist(s) without the table's {path.name}; "
+                "pass overwrite=true to replace, or out=DIR"
+            )
         return
     try:
-        listed = [Path(c["run_dir"]) for c in json.loads(path.read_text()).get("cells", [])]
+        record = json.loads(path.read_text())
+        listed = [Path(c["run_dir"]) for c in record["cells"]] if record.get("table") == table else None
     except (ValueError, TypeError, KeyError, AttributeError):
         listed = None
     if listed is None or not all(d.is_relative_to(root) and d.is_dir() for d in listed):
-        raise UsageError(f"{path} exists and is not this table's own; pass overwrite=true to replace it, or out=DIR")
+        held = ", ".join(str(p) for p in [path, *beside] if p.exists())
+        raise UsageError(f"{held} exist(s) and are not this table's own; pass overwrite=true to replace, or out=DIR")
 
 
 def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
@@ -378,7 +390,7 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
     if args.plan:
         print(f"table {table_name} ({args.scale}): " + "\n".join(plan_lines(todo, built, previous)))
         return {"table": table_name, "scale": args.scale, "planned": True}
-    _check_output(out / f"{name}.json", Path(args.runs) / table_name / args.scale, args.overwrite)
+    _check_output(out / f"{name}.json", Path(args.runs) / table_name / args.scale, args.overwrite, table_name)
     distributed.barrier("mjxrl: the table's output checked")  # before process 0 writes it
     writer = distributed.primary()  # over several processes, process 0 writes the table's files
     if writer:

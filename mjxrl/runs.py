@@ -88,7 +88,17 @@ RESUMABLE = (
     "preset",  # the name of the defaults the words started from; the values themselves are compared
 )
 # what a run directory holds once a run has started in it
-RUN_FILES = ("config.yaml", "metrics.csv", "train_eval.json", "checkpoints")
+RUN_FILES = (  # what a run writes into its directory: a new run refuses a directory holding any of them
+    "config.yaml",
+    "metrics.csv",
+    "train_eval.json",
+    "checkpoints",
+    "tensorboard",
+    "learning_curves.png",
+    "report.md",
+    "evaluation.json",
+    "evaluation.md",
+)
 
 
 def _flat(d: dict, prefix: str = "") -> dict:
@@ -130,13 +140,29 @@ def checkpoint_steps(directory: Path) -> list[int]:
     return sorted(int(p.name) for p in directory.iterdir() if p.is_dir() and p.name.isdigit())
 
 
+START_FILES = ("config.yaml", "checkpoints", "tensorboard", "metrics.csv")  # a run's, before its first checkpoint
+
+
+def interrupted_start(where: RunDir) -> bool:
+    """Whether `where` holds only what a run writes before its first checkpoint (one stopped while it
+    compiled, say): none but `START_FILES`, no checkpoint, no row of metrics."""
+    if not where.path.is_dir():
+        return False
+    names = {p.name for p in where.path.iterdir()}
+    if not names or not names <= set(START_FILES) or checkpoint_steps(where.checkpoints):
+        return False
+    return not where.metrics.is_file() or len(where.metrics.read_text().strip().splitlines()) <= 1
+
+
 def check_start(cfg: config.Config) -> None:
     """What a directory allows before anything is read or written: a new run needs a directory that
     holds no run; `resume=true` needs checkpoints (or a new, empty directory, where the run simply
-    starts)."""
+    starts); a run stopped before its first checkpoint is started again by either."""
     where = RunDir(cfg.run_dir)
     if where.path.exists() and not where.path.is_dir():
         raise UsageError(f"run_dir={cfg.run_dir} is a file, not a directory; choose a directory for the run")
+    if interrupted_start(where):  # stopped before its first checkpoint: the same command starts it again
+        return
     steps = checkpoint_steps(where.checkpoints)
     if steps and not cfg.run.resume:
         raise UsageError(

@@ -65,6 +65,13 @@ def test_a_new_run_refuses_a_directory_holding_a_run_and_writes_nothing(tmp_path
     assert train.main([*tiny_omni_overrides, f"run_dir={used}"]) == 2
     _one_line_error(capsys, "already holds a run's files (config.yaml, metrics.csv, train_eval.json)")
     assert {p.name: p.read_text() for p in used.iterdir()} == files
+    for alone in ("report.md", "learning_curves.png", "evaluation.md"):  # any one file a run writes
+        kept = tmp_path / alone.replace(".", "_")
+        kept.mkdir()
+        (kept / alone).write_text("mine\n")
+        assert train.main([*tiny_omni_overrides, f"run_dir={kept}"]) == 2
+        _one_line_error(capsys, f"already holds a run's files ({alone})")
+        assert [p.name for p in kept.iterdir()] == [alone] and (kept / alone).read_text() == "mine\n"
 
 
 def test_resume_without_checkpoints_refuses_a_used_directory(tmp_path, tiny_omni_overrides, capsys):
@@ -410,6 +417,29 @@ def test_args_dataclasses_reject_what_they_must(capsys):
     _one_line_error(capsys, "plan_memory_gb must be > 0 (GB), got 0.0")
     assert plan.main(["panda", "memory_gb=-1"]) == 2
     _one_line_error(capsys, "memory_gb must be > 0 (GB), got -1.0")
+
+
+@pytest.mark.parametrize("again", [[], ["resume=true"]])
+def test_a_run_stopped_while_it_compiles_is_taken_up_again_by_the_same_command(
+    tmp_path, tiny_omni_overrides, capsys, monkeypatch, again
+):
+    """Ctrl-C before the first checkpoint (at `Program.prepare`: compiling) leaves only what a run
+    writes first; the same command, or with resume=true, trains the run from the start."""
+    from mjxrl import program
+
+    def interrupted(self, iterations):
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as m:
+        m.setattr(program.Program, "prepare", interrupted)
+        run_dir = tmp_path / "run"
+        assert train.main([*tiny_omni_overrides, f"run_dir={run_dir}"]) == 130
+    left = {p.name for p in run_dir.iterdir()}
+    assert left and left <= set(runs.START_FILES) and not runs.checkpoint_steps(run_dir / "checkpoints"), left
+    capsys.readouterr()
+    assert train.main([*tiny_omni_overrides, f"run_dir={run_dir}", *again]) == 0
+    assert runs.checkpoint_steps(run_dir / "checkpoints")[-1] == 160
+    assert json.loads((run_dir / "train_eval.json").read_text())["env_steps"] == 160
 
 
 def test_ctrl_c_keeps_the_last_chunk_says_how_to_go_on_and_exits_130(

@@ -179,8 +179,21 @@ def test_reproduce_refuses_bad_input_in_one_line(tmp_path, capsys):
     argv = [f"table={good}", "scale=smoke", f"runs={tmp_path}", f"out={tmp_path / 'out'}"]
     assert reproduce.main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "is not this table's own; pass overwrite=true" in err[0], err
+    assert len(err) == 1 and "not this table's own; pass overwrite=true" in err[0], err
     assert (tmp_path / "out" / "tiny_smoke.json").read_text().startswith('{"cells": [{"run_dir": "/a/')
+    for mine in ({"tiny_smoke.json": '{"mine": true}'}, {"tiny_smoke.md": "mine"}, {"tiny_smoke_curves.png": "x"}):
+        theirs = tmp_path / "theirs"
+        theirs.mkdir()
+        for file, text in mine.items():
+            (theirs / file).write_text(text)
+        assert reproduce.main([f"table={good}", "scale=smoke", f"runs={tmp_path}", f"out={theirs}"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "pass overwrite=true to replace, or out=DIR" in err[0], err
+        assert all((theirs / f).read_text() == t for f, t in mine.items())
+        assert sorted(p.name for p in theirs.iterdir()) == sorted(mine)
+        for file in mine:
+            (theirs / file).unlink()
+        theirs.rmdir()
     assert reproduce.main(["table=safety", "scale=huge"]) == 2
     assert "scale must be one of gpu, cpu, smoke" in capsys.readouterr().err
     assert reproduce.main(["table=primitives", "rows=no_payload,heavy"]) == 2
