@@ -293,14 +293,42 @@ def version() -> str:
         return found.group(1) if found else "unknown"
 
 
-def _terminate(signum, frame):  # a scheduler's SIGTERM is handled as Ctrl-C
+_STOPPED_BY = {"status": 130}  # 130 after Ctrl-C, 143 after SIGTERM
+
+
+def _terminate(signum, frame):  # a scheduler's SIGTERM is handled as Ctrl-C, its status kept
+    _STOPPED_BY["status"] = 143
     raise KeyboardInterrupt
+
+
+def interruptible(fn: Callable, *args, **kwargs):
+    """`fn(*args, **kwargs)` on a thread of its own while this one waits, so that Ctrl-C (which Python
+    delivers only between its own steps, never inside a compilation or an XLA call) stops the wait
+    at once; the thread is left to the process's end (a command ends with `os._exit`)."""
+    if threading.current_thread() is not threading.main_thread():
+        return fn(*args, **kwargs)
+    out: dict = {}
+
+    def run():
+        try:
+            out["value"] = fn(*args, **kwargs)
+        except BaseException as e:  # noqa: BLE001 (re-raised in the caller's thread)
+            out["error"] = e
+
+    worker = threading.Thread(target=run, daemon=True, name=getattr(fn, "__name__", "work"))
+    worker.start()
+    while worker.is_alive():
+        worker.join(0.05)
+    if "error" in out:
+        raise out["error"]
+    return out["value"]
 
 
 def main(body: Callable[[list[str]], int | None], usage: Callable[[], str], argv: list[str] | None = None) -> int:
     """Run `body(argv)` as a command: `-h`/`--help` prints `usage()`; a UsageError (or another error a
     user can act on: a missing file, say) prints one line and returns 2; Ctrl-C or SIGTERM prints one
     line (what was kept, and how to go on where the command says) and returns 130."""
+    command = argv is None  # the process's own command line: an interrupt ends the process at once
     argv = sys.argv[1:] if argv is None else list(argv)
     if "--version" in argv:
         print(f"mjxrl {version()}")
@@ -313,17 +341,19 @@ def main(body: Callable[[list[str]], int | None], usage: Callable[[], str], argv
     previous = signal.getsignal(signal.SIGTERM) if threading.current_thread() is threading.main_thread() else None
     if previous is not None:
         signal.signal(signal.SIGTERM, _terminate)
+    _STOPPED_BY["status"] = 130
     try:
         return body(argv) or 0
     except UsageError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    except Interrupted as e:
-        print(f"interrupted: {e}", file=sys.stderr)
-        return 130
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+    except (Interrupted, KeyboardInterrupt) as e:
+        print(f"interrupted: {e}" if isinstance(e, Interrupted) else "interrupted", file=sys.stderr)
+        if command:  # what was kept is written; threads still compiling or computing end with the process
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(_STOPPED_BY["status"])
+        return _STOPPED_BY["status"]
     except Exception as e:
         if not _peer_failed(e):
             raise

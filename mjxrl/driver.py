@@ -28,7 +28,7 @@ from rich.progress import BarColumn, Progress, TextColumn
 
 from mjxrl import config, curves, distributed, report, runs
 from mjxrl.checkpoint import Checkpointer
-from mjxrl.cli import Interrupted, UsageError
+from mjxrl.cli import Interrupted, UsageError, interruptible
 from mjxrl.logger import RunLogger
 from mjxrl.program import Program, plan
 
@@ -142,7 +142,7 @@ def _start(program: Program, checkpointers: list[Checkpointer], console: Console
     what = "" if len(cfgs) == 1 else f" {len(cfgs)} cells"
     console.print(f"initialising{what} (compiling the reset and the chunk) ...", highlight=False)
     learner = program.learner
-    return program.prepare(min(learner.chunk_iterations, learner.iterations)), None, 0.0
+    return interruptible(program.prepare, min(learner.chunk_iterations, learner.iterations)), None, 0.0
 
 
 def train_program(program: Program, deadline: float = float("inf"), console: Console | None = None) -> list[dict]:
@@ -189,10 +189,10 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
                 iterations = min(learner.chunk_iterations, learner.iterations - done)
                 if not program.compiled(iterations):
                     display.stage("compiling")
-                compile_time += program.compile(state, iterations)
+                compile_time += interruptible(program.compile, state, iterations)
                 display.stage("training")
                 clock_start = time.perf_counter()
-                state, metrics = program.train(state, iterations)
+                state, metrics = interruptible(program.train, state, iterations)  # Ctrl-C keeps the last chunk
                 metrics = distributed.fetch(metrics)
                 elapsed = time.perf_counter() - clock_start
                 train_time += elapsed
@@ -243,7 +243,7 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
     else:
         cells = "" if len(cfgs) == 1 else f" of each of {len(cfgs)} cells"
         console.print(f"evaluating the policy{cells} on {first.run.eval_episodes} episodes ...", highlight=False)
-        results = program.final_evaluation(state)
+        results = interruptible(program.final_evaluation, state)
     evaluation = time.perf_counter() - eval_tick
     seconds = {"setup": setup, "compile": compile_time, "train": train_time, "evaluation": evaluation}
     return _outcomes(program, where, results, diverged, stopped, steps, seconds, early)

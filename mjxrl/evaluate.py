@@ -17,7 +17,7 @@ from pathlib import Path
 from rich.console import Console
 
 from mjxrl import cli, report, runs, runtime
-from mjxrl.evaluation import EvaluateArgs, describe, evaluate_run, stages
+from mjxrl.evaluation import EvaluateArgs, check_video, describe, evaluate_run, stages
 from mjxrl.progress import Progress, Rates
 from planners.sampling import PlannerConfig
 
@@ -33,6 +33,8 @@ def _main(argv: list[str]) -> int:
     runtime.configure()
     args, sections = cli.parse(EvaluateArgs, argv, {"planner": PlannerConfig()})
     json_path = _output(args)
+    if args.video:
+        check_video()  # before the work, not after it
     cfg = runs.read_config(args.run)  # refuse a missing or foreign directory before saying anything
     console = Console(stderr=True)
     rates = Rates()
@@ -40,7 +42,7 @@ def _main(argv: list[str]) -> int:
     console.print(f"evaluating {args.run}: {describe(args, cfg.env_name, said)} ...", highlight=False, soft_wrap=True)
     progress = Progress(each)
     try:
-        result = evaluate_run(args, sections["planner"], progress)
+        result = cli.interruptible(evaluate_run, args, sections["planner"], progress)
     finally:
         progress.close()
     rates.record(progress.finished)

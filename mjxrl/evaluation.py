@@ -159,12 +159,24 @@ def _finish(result: dict, run, entry, settings, act, planner, progress, plans, t
     return result
 
 
+def check_video() -> None:
+    """Before an evaluation with video=true: a renderer can be made here, or one line saying what to set."""
+    try:
+        video.check_renderer()
+    except Exception as e:  # noqa: BLE001 (no OpenGL context, a missing library: the same advice)
+        raise _no_renderer(e) from None
+
+
+def _no_renderer(e: Exception) -> cli.UsageError:
+    first = str(e).splitlines()[0] if str(e) else ""
+    return cli.UsageError(
+        f"video=true could not render ({type(e).__name__}: {first}); "
+        "set MUJOCO_GL=egl (or osmesa) with the system's OpenGL libraries"
+    )
+
+
 def _videos(run, act, starts, out_dir: Path) -> list[str]:
     try:
         return video.episodes_gifs(run.env, act, starts, out_dir)
     except Exception as e:  # no OpenGL context: one line saying what to set (nothing is written)
-        first = str(e).splitlines()[0] if str(e) else ""
-        raise cli.UsageError(
-            f"video=true could not render ({type(e).__name__}: {first}); "
-            "set MUJOCO_GL=egl (or osmesa) with the system's OpenGL libraries"
-        ) from None
+        raise _no_renderer(e) from None

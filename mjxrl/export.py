@@ -39,7 +39,7 @@ class ExportArgs:
 def _main(argv: list[str]) -> int:
     runtime.configure()
     args, _ = cli.parse(ExportArgs, argv)
-    meta = export(args.run, args.format, args.seed_index)
+    meta = cli.interruptible(export, args.run, args.format, args.seed_index)
     print(
         f"exported {meta['algo']} on {meta['env']} ({meta['env_steps']:,} steps) as {meta['format']} -> "
         f"{runs.RunDir(args.run).export} (max difference from the JAX policy {meta['max_abs_difference_vs_jax']:.1e})"

@@ -20,7 +20,7 @@ from planners import grid_vi
 def _main(argv: list[str]) -> int:
     runtime.configure()
     args, sections = cli.parse(NavigateArgs, argv, {"grid": grid_vi.GridConfig()})
-    result = navigation.run(args, sections["grid"])
+    result = cli.interruptible(navigation.run, args, sections["grid"])
     tg = result["time_to_goal_s"]
     print(
         f"navigation: success {result['success_rate']:.3f} over {args.n} runs {result['outcomes']}, "

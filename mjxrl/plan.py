@@ -36,7 +36,7 @@ def _main(argv: list[str]) -> int:
         raise cli.UsageError(FAMILIES)
     if argv[0] == "grid":
         args, sections = cli.parse(GridArgs, argv[1:], {"grid": grid_vi.GridConfig()})
-        record = planning.grid(args, sections["grid"])
+        record = cli.interruptible(planning.grid, args, sections["grid"])
     else:
         args, sections = cli.parse(PandaArgs, argv[1:], {"planner": PlannerConfig()})
         record = planning.panda(args, sections["planner"])

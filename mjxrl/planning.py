@@ -220,8 +220,14 @@ def panda(args: PandaArgs, cfg: PlannerConfig) -> dict:
     report, per_problem = {}, {}
     try:
         for name in args.planner:
-            result, fitted, seconds = batches.solve_batches(
-                name, problems, keys, cfg, budget, progress=lambda d, t, name=name: progress(f"{name} planning", d, t)
+            result, fitted, seconds = cli.interruptible(
+                batches.solve_batches,
+                name,
+                problems,
+                keys,
+                cfg,
+                budget,
+                progress=lambda d, t, name=name: progress(f"{name} planning", d, t),
             )
             calls = -(-n // fitted.size)
             report[name] = dict(

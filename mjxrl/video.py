@@ -7,6 +7,7 @@ episode (the Panda's target and obstacles, the omni base's goal), its `camera(in
 frame, its `caption(final metrics)`.
 """
 
+import warnings
 from pathlib import Path
 
 import jax
@@ -40,6 +41,14 @@ def _draw(scene: mujoco.MjvScene, marker: Marker) -> None:
         size[: len(marker.size)] = marker.size
         mujoco.mjv_initGeom(geom, GEOMS[marker.kind], size, np.asarray(marker.pos, np.float64), np.eye(3).ravel(), rgba)
     scene.ngeom += 1
+
+
+def check_renderer() -> None:
+    """Make and free a tiny renderer: raises what `mujoco.Renderer` raises where none can be made."""
+    with warnings.catch_warnings():  # GLFW's warnings on a machine with no display: the error says it
+        warnings.simplefilter("ignore")
+        renderer = mujoco.Renderer(mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>"), 8, 8)
+    renderer.close()
 
 
 def write_gif(

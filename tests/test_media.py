@@ -69,3 +69,24 @@ def test_primitive_evaluation_bundle_and_video(tiny_omni_run, tmp_path):
     assert lib.index("left_25cm") == 7
     with pytest.raises(Exception, match="no primitive policies"):
         primitives.load("heavy", root=tmp_path / "lib")
+
+
+def test_video_without_a_renderer_is_refused_before_the_evaluation(tiny_omni_run):
+    """video=true where no renderer can be made (GLFW with no display): one line before any work, no
+    evaluation written (it used to fail only after the whole evaluation, keeping nothing)."""
+    env_vars = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env_vars["MUJOCO_GL"] = "glfw"
+    before = sorted(p.name for p in Path(tiny_omni_run).iterdir())
+    out = subprocess.run(
+        [sys.executable, "-m", "mjxrl.evaluate", f"run={tiny_omni_run}", "runs=5", "video=true", "out=x.json"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env_vars,
+    )
+    if out.returncode == 0:
+        pytest.skip("GLFW renders here without a display")
+    lines = [x for x in out.stderr.strip().splitlines() if x.strip()]
+    assert out.returncode == 2 and lines[-1].startswith("error: video=true could not render ("), out.stderr
+    assert not any(x.startswith("evaluating ") for x in lines), lines  # refused before the work
+    assert sorted(p.name for p in Path(tiny_omni_run).iterdir()) == before and not (ROOT / "x.json").exists()
