@@ -294,6 +294,15 @@ def version() -> str:
 
 
 _STOPPED_BY = {"status": 130}  # 130 after Ctrl-C, 143 after SIGTERM
+_OWN_PROCESS = {"on": False}  # set by `own_process`: a command run as the process (not called by a test)
+
+
+def own_process(main: Callable[[], int]) -> int:
+    """A command's entry as a script: `main()` as the process's own, whose interrupt ends it at once (its line
+    printed and its files written: threads still compiling or computing would otherwise keep it, or
+    crash it, while the interpreter shuts down)."""
+    _OWN_PROCESS["on"] = True
+    return main()
 
 
 def _terminate(signum, frame):  # a scheduler's SIGTERM is handled as Ctrl-C, its status kept
@@ -328,7 +337,7 @@ def main(body: Callable[[list[str]], int | None], usage: Callable[[], str], argv
     """Run `body(argv)` as a command: `-h`/`--help` prints `usage()`; a UsageError (or another error a
     user can act on: a missing file, say) prints one line and returns 2; Ctrl-C or SIGTERM prints one
     line (what was kept, and how to go on where the command says) and returns 130."""
-    command = argv is None  # the process's own command line: an interrupt ends the process at once
+    command = _OWN_PROCESS["on"]  # the process's own command: an interrupt ends the process at once
     argv = sys.argv[1:] if argv is None else list(argv)
     if "--version" in argv:
         print(f"mjxrl {version()}")
