@@ -171,10 +171,12 @@ def test_batches_fitted_to_a_memory_budget_give_the_one_call_results(problems, o
     np.testing.assert_allclose(out.path, np.asarray(one.path), atol=1e-5)
 
 
-@pytest.mark.parametrize("name", ["rrtc", "prm"])
+@pytest.mark.parametrize("name", ["rrtc"])
 def test_the_loop_layout_answers_as_the_wide_one_a_thread_a_core(name, problems, optimized, monkeypatch):
     """A CPU's layout (problems one after another, edges checked a block at a time up to a hit, the
-    calls over one thread a core) returns the wide layout's answers; progress moves call by call."""
+    calls over one thread a core) returns the wide layout's answers; progress moves call by call. (PRM
+    and Lazy PRM run in the loop layout in the `results` fixture here, checked against the dense
+    re-check and SciPy's Dijkstra.)"""
     keys = jax.random.split(jax.random.PRNGKey(5), N)
     wide = solve(name, problems, keys, dataclasses.replace(CFG, layout="wide"))
     monkeypatch.setattr(batches, "cores", lambda: 2)
