@@ -111,13 +111,16 @@ def solve_batches(
         return jax.tree.map(lambda x: np.asarray(x)[: min(n, lo + fitted.size) - lo], out)
 
     tick, done = time.perf_counter(), 0
-    with ThreadPoolExecutor(threads) as pool:
+    pool = ThreadPoolExecutor(threads)
+    try:
         parts = []
         for lo, part in zip(starts, pool.map(call, starts), strict=True):  # in order, as each is done
             parts.append(part)
             done = min(n, lo + fitted.size)
             if progress is not None:
                 progress(done, n)
+    finally:  # an interrupt waits for no call that has not started
+        pool.shutdown(wait=False, cancel_futures=True)
     seconds = time.perf_counter() - tick
     result = jax.tree.map(lambda *xs: np.concatenate(xs), *parts)
     return result, fitted, seconds
