@@ -5,9 +5,10 @@
 
 Problem sets: `panda` (the thesis' random configurations) and the five obstacle scenes, `n` problems
 each, drawn like `mjxrl.evaluate`'s episodes (target, obstacles, start walk) from a fixed seed; goal
-configurations from our batched IK, shared with OMPL. Ours: each planner solves the whole set in one
-compiled call (timed after compilation, best of two), every returned path re-checked densely (0.002
-rad, no margin). OMPL (`pip install ompl`, one core per problem, `--workers` problems at once in
+configurations from our batched IK, shared with OMPL. Ours: each planner solves the whole set as
+`plan panda` does (`batches.solve_batches`: one vmapped call on a GPU, the loop layout's calls on one
+thread a core on a CPU; timed after compilation, best of two), every returned path re-checked densely
+(0.002 rad, no margin). OMPL (`pip install ompl`, one core per problem, `--workers` problems at once in
 separate processes): RRT and RRTConnect with the same step, goal bias, edge resolution, margin and
 goal configurations, on the first `n_ompl` problems of each set, with a
 numba-compiled validity checker on the same collision model (`ompl_peer.py`); paths simplified by
