@@ -8,8 +8,9 @@ it starts, and progress lines that keep moving while one compiled call runs for 
   finished job's.
 - `Progress`: `progress(stage, done, total)` before a stage's first batch (done 0) and after each; while
   a batch is in flight the stage's line is printed again every few seconds, with its seconds so far
-  and the time left (from the stage's own batches once one has ended, from `Rates` before), never 0
-  while work remains.
+  and the time left (from the stage's own batches once one has ended, from `Rates` before); once the
+  stage runs past that, the line says so and re-estimates from the whole stage's rate so far (never a
+  fixed "about 1 s left").
 """
 
 import json
@@ -149,26 +150,35 @@ class Progress:
             self._print(now)
 
     def _left(self, now: float) -> float | None:
+        """Seconds left by the estimate in force; <= 0 once the stage runs past it; None: no estimate."""
         remaining = self.total - self.done
         if remaining <= 0:
             return 0.0
         if self.first is not None and self.done > self.first[1]:  # from the batches after the first
-            left = (self.last - self.first[0]) / (self.done - self.first[1]) * remaining - (now - self.last)
-        elif self.done > 0 and self.stage not in self.estimates:  # the first batch, compilation and all
-            left = (self.last - self.tick) / self.done * remaining - (now - self.last)
-        elif self.stage in self.estimates:
-            left = self.estimates[self.stage] - (now - self.tick)
-        else:
-            return None
-        return max(left, 1.0)  # work remains: never "0 s left"
+            return (self.last - self.first[0]) / (self.done - self.first[1]) * remaining - (now - self.last)
+        if self.done > 0 and self.stage not in self.estimates:  # the first batch, compilation and all
+            return (self.last - self.tick) / self.done * remaining - (now - self.last)
+        if self.stage in self.estimates:
+            return self.estimates[self.stage] - (now - self.tick)
+        return None
+
+    def _said(self, now: float) -> str:
+        left = self._left(now)
+        if self.done >= self.total:
+            return "done"
+        if left is None:
+            return "time left unknown until its first batch ends"
+        if left >= 1.0:
+            return f"about {duration(left)} left"
+        if self.done > 0:  # past the estimate: the rate of the whole stage so far
+            again = (now - self.tick) / self.done * (self.total - self.done)
+            return f"longer than estimated; about {duration(max(again, 1.0))} left at its rate so far"
+        return "longer than estimated; no batch finished yet to estimate from"
 
     def _print(self, now: float) -> None:
-        left = self._left(now)
-        said = "time left unknown until its first batch ends" if left is None else f"about {duration(left)} left"
-        if self.done >= self.total:
-            said = "done"
+        said = self._said(now)
         line = f"  {self.stage}: {self.done:,}/{self.total:,} ({duration(now - self.tick)}, {said})"
-        self.console.print(line, highlight=False)
+        self.console.print(line, highlight=False, soft_wrap=True)
         self.printed = now
 
     def _beat(self) -> None:

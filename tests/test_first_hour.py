@@ -198,10 +198,10 @@ def test_progress_says_compiling_then_a_rate_and_an_eta_in_80_columns(capsys):
     assert max(len(line) for line in lines) <= 80
 
 
-def test_stage_lines_move_while_a_batch_runs_and_never_say_no_time_left(capsys):
-    """A batch of 0.5 s under a beat of 0.1 s: lines while it runs, the time left from the estimate
-    (floored at 1 s while work remains), then from the batches after the first; the stage's size and
-    seconds kept for the rates."""
+def test_stage_lines_move_while_a_batch_runs_and_say_when_they_run_past_the_estimate(capsys):
+    """A batch of 0.5 s under a beat of 0.1 s: lines while it runs, the time left from the estimate of
+    0.3 s, then "longer than estimated" once the batch outlasts it (never a fixed "about 1 s left"),
+    then from the batches after the first; the stage's size and seconds kept for the rates."""
     p = progress.Progress({"prm planning": 0.3}, every=0.1)
     p("prm planning", 0, 6)
     time.sleep(0.55)
@@ -215,8 +215,11 @@ def test_stage_lines_move_while_a_batch_runs_and_never_say_no_time_left(capsys):
     assert len(lines) >= 8, lines
     assert all(line.startswith("  prm planning: ") for line in lines)
     assert lines[-1].endswith("done)") and sum("done" in line for line in lines) == 1
-    assert all("left" in line and " 0 s left" not in line for line in lines[:-1]), lines
-    assert sum(line.startswith("  prm planning: 0/6 ") for line in lines) >= 4  # the first batch's beats
+    assert all(("left" in line or "longer than estimated" in line) and " 0 s left" not in line for line in lines[:-1])
+    first = [line for line in lines if line.startswith("  prm planning: 0/6 ")]
+    assert len(first) >= 4, lines  # the first batch's beats
+    assert first[-1].endswith("longer than estimated; no batch finished yet to estimate from)"), first
+    assert not any("about 1 s left" in line for line in first), first
     units, seconds = p.finished["prm planning"]
     assert units == 6 and 1.1 <= seconds < 3.0
 
@@ -471,3 +474,23 @@ def test_ctrl_c_keeps_the_last_chunk_says_how_to_go_on_and_exits_130(
     rows = list(csv.DictReader((run_dir / "metrics.csv").open()))
     assert [int(r["env_steps"]) for r in rows] == [80, 160]
     assert json.loads((run_dir / "train_eval.json").read_text())["env_steps"] == 160
+
+
+def test_a_stage_past_its_estimate_is_re_estimated_from_its_own_rate(monkeypatch):
+    """By a clock set by hand: the forecast said 10 s; at 5 s, 5 s left; at 30 s with nothing done, past
+    it; the first batch (100 of 400) ending at 30 s, 90 s more at the stage's rate (30 s / 100 x 300);
+    the next batches' rate after that (10 s for 100: 20 s for the last 200)."""
+    clock = {"now": 1000.0}
+    monkeypatch.setattr(progress.time, "perf_counter", lambda: clock["now"])
+    p = progress.Progress({"rrt planning": 10.0}, every=1e9)
+    p("rrt planning", 0, 400)
+    clock["now"] = 1005.0
+    assert p._said(clock["now"]) == "about 5 s left"
+    clock["now"] = 1030.0
+    assert p._said(clock["now"]) == "longer than estimated; no batch finished yet to estimate from"
+    p("rrt planning", 100, 400)
+    assert p._said(clock["now"]) == "longer than estimated; about 1.5 min left at its rate so far"
+    clock["now"] = 1040.0
+    p("rrt planning", 200, 400)
+    assert p._said(clock["now"]) == "about 20 s left"
+    p.close()
