@@ -43,15 +43,14 @@ def test_plot_compares_runs_with_a_band_over_seeds(tmp_path):
     assert plot.main([f"runs={tmp_path / 'b'}"]) == 0 and (tmp_path / "b" / "learning_curves.png").is_file()
 
 
+def _evaluate_video(run_dir, env: dict, *words: str) -> subprocess.CompletedProcess:
+    """`python -m mjxrl.evaluate run=DIR runs=5 video=true video_episodes=1 WORDS` under `env`."""
+    argv = [sys.executable, "-m", "mjxrl.evaluate", f"run={run_dir}", "runs=5", "video=true", "video_episodes=1"]
+    return subprocess.run([*argv, *words], capture_output=True, text=True, cwd=ROOT, env=env)
+
+
 def test_primitive_evaluation_bundle_and_video(tiny_omni_run, tmp_path):
-    env_vars = dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL") or "egl")
-    out = subprocess.run(
-        [sys.executable, "-m", "mjxrl.evaluate", f"run={tiny_omni_run}", "runs=5", "video=true", "video_episodes=1"],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        env=env_vars,
-    )
+    out = _evaluate_video(tiny_omni_run, dict(os.environ, MUJOCO_GL=os.environ.get("MUJOCO_GL") or "egl"))
     if out.returncode == 2 and "could not render" in out.stderr:
         pytest.skip("no OpenGL backend for the renderer here: " + out.stderr.strip())
     assert out.returncode == 0, out.stderr
@@ -71,22 +70,16 @@ def test_primitive_evaluation_bundle_and_video(tiny_omni_run, tmp_path):
         primitives.load("heavy", root=tmp_path / "lib")
 
 
-def test_video_without_a_renderer_is_refused_before_the_evaluation(tiny_omni_run):
+def test_video_without_a_renderer_is_refused_before_the_evaluation(tiny_omni_run, tmp_path):
     """video=true where no renderer can be made (GLFW with no display): one line before any work, no
     evaluation written (it used to fail only after the whole evaluation, keeping nothing)."""
     env_vars = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     env_vars["MUJOCO_GL"] = "glfw"
     before = sorted(p.name for p in Path(tiny_omni_run).iterdir())
-    out = subprocess.run(
-        [sys.executable, "-m", "mjxrl.evaluate", f"run={tiny_omni_run}", "runs=5", "video=true", "out=x.json"],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        env=env_vars,
-    )
+    out = _evaluate_video(tiny_omni_run, env_vars, f"out={tmp_path / 'x.json'}")
     if out.returncode == 0:
         pytest.skip("GLFW renders here without a display")
     lines = [x for x in out.stderr.strip().splitlines() if x.strip()]
     assert out.returncode == 2 and lines[-1].startswith("error: video=true could not render ("), out.stderr
     assert not any(x.startswith("evaluating ") for x in lines), lines  # refused before the work
-    assert sorted(p.name for p in Path(tiny_omni_run).iterdir()) == before and not (ROOT / "x.json").exists()
+    assert sorted(p.name for p in Path(tiny_omni_run).iterdir()) == before and not (tmp_path / "x.json").exists()
