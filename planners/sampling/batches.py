@@ -110,15 +110,14 @@ def solve_batches(
         out = jax.device_get(fitted.compiled(*batch))
         return jax.tree.map(lambda x: np.asarray(x)[: min(n, lo + fitted.size) - lo], out)
 
-    tick, done = time.perf_counter(), 0
+    tick = time.perf_counter()
     pool = ThreadPoolExecutor(threads)
     try:
         parts = []
         for lo, part in zip(starts, pool.map(call, starts), strict=True):  # in order, as each is done
             parts.append(part)
-            done = min(n, lo + fitted.size)
             if progress is not None:
-                progress(done, n)
+                progress(min(n, lo + fitted.size), n)
     finally:  # an interrupt waits for no call that has not started
         pool.shutdown(wait=False, cancel_futures=True)
     seconds = time.perf_counter() - tick
