@@ -25,6 +25,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import mjxrl
+
 REQUIRED = object()  # the default of a key that must be given
 
 
@@ -350,6 +352,8 @@ def main(body: Callable[[list[str]], int | None], usage: Callable[[], str], argv
     previous = signal.getsignal(signal.SIGTERM) if threading.current_thread() is threading.main_thread() else None
     if previous is not None:
         signal.signal(signal.SIGTERM, _terminate)
+        if signal.getsignal(signal.SIGINT) is mjxrl._stopped_while_importing:  # Ctrl-C as KeyboardInterrupt again
+            signal.signal(signal.SIGINT, signal.default_int_handler)
     _STOPPED_BY["status"] = 130
     try:
         return body(argv) or 0

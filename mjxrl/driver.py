@@ -184,6 +184,7 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
         diverged = [False] * len(cfgs)
         train_time = compile_time = 0.0
         trained, chunk, stopped, held, early = 0, 0, False, 0, False
+        kept = state  # the latest state whose chunk is in every cell's metrics.csv (what an interrupt saves)
         try:
             while (done := learner.iterations_done(env_steps(state))) < learner.iterations:
                 iterations = min(learner.chunk_iterations, learner.iterations - done)
@@ -202,6 +203,7 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
                 wall = round(offset + setup + compile_time + train_time, 3)
                 rate = iterations * learner.steps_per_iteration * program.seeds / elapsed
                 mean = _log(program, loggers, metrics, diverged, env_steps=steps, wall_time=wall, steps_per_second=rate)
+                kept = state
                 eta = (total - steps) * train_time / max(trained, 1)
                 display.update({"env_steps": steps, "steps_per_second": rate * len(cfgs), **mean}, eta)
                 last = done + iterations == learner.iterations
@@ -222,10 +224,10 @@ def train_program(program: Program, deadline: float = float("inf"), console: Con
                     break
             if not stopped:
                 display.stage("evaluating")
-        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the last whole chunk's state is kept
-            steps = env_steps(state)
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the last whole chunk logged is kept
+            steps = env_steps(kept)
             if steps not in checkpointers[0].steps():
-                _save(program, checkpointers, state, steps, round(offset + setup + compile_time + train_time, 3))
+                _save(program, checkpointers, kept, steps, round(offset + setup + compile_time + train_time, 3))
             where_to = where[0].path if len(cfgs) == 1 else f"{len(cfgs)} cells' directories"
             raise Interrupted(f"saved at {steps:,} env steps in {where_to}") from None
         finally:

@@ -21,11 +21,14 @@ def _main(argv: list[str]) -> int:
     runtime.configure()
     args, sections = cli.parse(NavigateArgs, argv, {"grid": grid_vi.GridConfig()})
     result = cli.interruptible(navigation.run, args, sections["grid"])
-    tg = result["time_to_goal_s"]
+    tg, placed = result["time_to_goal_s"], result["obstacles_placed"]
+    hidden = ""
+    if args.obstacles and min(placed) < args.obstacles:  # a run's first path too short for the count asked
+        hidden = f", hidden obstacles {min(placed)}-{max(placed)} a run ({args.obstacles} asked, where they fit)"
     print(
         f"navigation: success {result['success_rate']:.3f} over {args.n} runs {result['outcomes']}, "
-        f"time to goal {tg if tg is None else round(tg, 1)} s, replans {result['replans_per_run']:.2f} a run "
-        f"-> {args.out / 'navigation.json'}"
+        f"time to goal {tg if tg is None else round(tg, 1)} s, replans {result['replans_per_run']:.2f} a run"
+        f"{hidden} -> {args.out / 'navigation.json'}"
     )
     print(json.dumps({k: v for k, v in result.items() if k != "per_run"}))
     return 0

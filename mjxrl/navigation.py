@@ -386,7 +386,7 @@ def run(args: NavigateArgs, cfg: grid_vi.GridConfig) -> dict:
         print(warning, file=sys.stderr)
     starts, goals, hidden = draw_runs(m, args, cfg)
     placed = hidden.reshape(len(hidden), -1).sum(axis=1)
-    if placed.min() < args.obstacles:
+    if placed.max() < args.obstacles:  # no run has the count asked (some runs short of it: the summary says)
         print(
             f"warning: obstacles={args.obstacles} but only {placed.min()}-{placed.max()} fit a run's first path "
             "where the goal stays reachable; navigation.json records the count placed",

@@ -152,6 +152,9 @@ def grid_endpoints(m, start: tuple | None, goal: tuple | None) -> tuple[tuple, t
     return cells[0], cells[1]
 
 
+LARGE_GRID = 250_000  # cells from which `grid` says on stderr that it is solving (about 0.2 s on a 2-core CPU)
+
+
 def grid(args: GridArgs, cfg: grid_vi.GridConfig) -> dict:
     """Value iteration on `args.map` from its start to its goal: a line on stdout (stderr where the goal
     cannot be reached) and the record (path, primitives, cost, iterations, solve_ms, reached, ...)."""
@@ -163,6 +166,8 @@ def grid(args: GridArgs, cfg: grid_vi.GridConfig) -> dict:
     start, goal_cell = grid_endpoints(m, cell(args.start, "start"), cell(args.goal, "goal"))
     h, w = m.occupied.shape
     occupied, goal = jnp.asarray(m.occupied), jnp.asarray(goal_cell, jnp.int32)
+    if h * w >= LARGE_GRID:  # seconds of work: say so while it runs
+        print(f"value iteration on {h} x {w} cells ...", file=sys.stderr, flush=True)
     tick = time.perf_counter()
     compiled = grid_vi.solve.lower(occupied, goal, cfg).compile()
     compile_ms = (time.perf_counter() - tick) * 1e3

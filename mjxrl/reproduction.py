@@ -284,6 +284,9 @@ def _curves(record: dict, path: Path) -> None:
         curves.seed_bands(groups, path, "success_rate")
 
 
+KEPT = "the trained cells are kept; the same command evaluates them and goes on"  # an interrupt in the protocol
+
+
 def _evaluate(cells: list[Cell], rows: list[dict], planners: tuple, settings: dict, plans: Path) -> None:
     """Evaluate `cells` (those of one program: one compiled call for all, `evaluation.evaluate_runs`),
     the planners' paths kept in `plans` for every other cell and a continued table. Over several
@@ -291,7 +294,8 @@ def _evaluate(cells: list[Cell], rows: list[dict], planners: tuple, settings: di
     have, every process reads every cell's evaluation back."""
     e_args = evaluation.EvaluateArgs(run=Path("."), planners=planners, **settings)
     mine = cells[jax.process_index() :: jax.process_count()]
-    results = evaluation.evaluate_runs([c.cfg.run_dir for c in mine], e_args, plans=plans) if mine else []
+    runs_of = [c.cfg.run_dir for c in mine]
+    results = cli.interruptible(evaluation.evaluate_runs, runs_of, e_args, plans=plans) if mine else []
     for cell, result in zip(mine, results, strict=True):
         report.write_evaluation(cell.cfg.run_dir, result)
     distributed.barrier(f"mjxrl: cells evaluated from {cells[0].cfg.run_dir}")
@@ -346,8 +350,9 @@ def plan_lines(todo: list[Cell], built: list, previous: dict | None) -> list[str
 def _check_output(path: Path, root: Path, overwrite: bool, table: str) -> None:
     """The table's files (`path`, the JSON, and the `.md` and `_curves.png` beside it) are replaced only
     when the JSON is this table's own (it names the table, and every cell it lists lies under this
-    table's and scale's run root and holds its run: a continuation, or another row of the same table)
-    or with `overwrite=true`; a `.md` or figure of that name without the table's JSON is a user's."""
+    table's and scale's run root, and holds its run unless still pending: a continuation, or another row
+    of the same table) or with `overwrite=true`; a `.md` or figure of that name without the table's JSON
+    is a user's."""
     if overwrite:
         return
     beside = [path.with_suffix(".md"), path.with_name(f"{path.stem}_curves.png")]
@@ -361,10 +366,14 @@ def _check_output(path: Path, root: Path, overwrite: bool, table: str) -> None:
         return
     try:
         record = json.loads(path.read_text())
-        listed = [Path(c["run_dir"]) for c in record["cells"]] if record.get("table") == table else None
+        listed = (
+            [(Path(c["run_dir"]), c.get("status") != "pending") for c in record["cells"]]
+            if record.get("table") == table
+            else None
+        )
     except (ValueError, TypeError, KeyError, AttributeError):
         listed = None
-    if listed is None or not all(d.is_relative_to(root) and d.is_dir() for d in listed):
+    if listed is None or not all(d.is_relative_to(root) and (d.is_dir() or not ran) for d, ran in listed):
         held = ", ".join(str(p) for p in [path, *beside] if p.exists())
         raise UsageError(f"{held} exist(s) and are not this table's own; pass overwrite=true to replace, or out=DIR")
 
@@ -386,7 +395,7 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
     name = table_name if args.scale == "gpu" else f"{table_name}_{args.scale}"
     out = Path(args.out)
     previous = _previous(out / f"{name}.json")
-    built = driver.build([c.cfg for c in todo])  # every program's env and learner, once
+    built = cli.interruptible(driver.build, [c.cfg for c in todo])  # every program's env and learner, once
     if args.plan:
         print(f"table {table_name} ({args.scale}): " + "\n".join(plan_lines(todo, built, previous)))
         return {"table": table_name, "scale": args.scale, "planned": True}
@@ -436,7 +445,10 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
         # trained by an earlier call that stopped before evaluating them
         for k in index:
             rows[late[k]]["status"] = "finished"
-        _evaluate([todo[late[k]] for k in index], [rows[late[k]] for k in index], planners, settings, plans)
+        try:
+            _evaluate([todo[late[k]] for k in index], [rows[late[k]] for k in index], planners, settings, plans)
+        except KeyboardInterrupt:
+            raise cli.Interrupted(KEPT) from None
         write()
     train = [i for i in range(len(todo)) if not finished[i]]
     for i in train:  # a cell stopped before its first checkpoint has nothing to continue from
@@ -488,6 +500,9 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
         except cli.Interrupted as e:
             write()
             raise cli.Interrupted(f"{e}; the same command continues") from None
+        except KeyboardInterrupt:  # in a program's evaluation by the protocol: its trained cells are kept
+            write()
+            raise cli.Interrupted(KEPT) from None
     if writer:
         _curves(record, out / f"{name}_curves.png")
     write()

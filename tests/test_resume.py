@@ -249,3 +249,31 @@ def test_stop_success_counts_a_chunk_only_once_each_env_has_ended_an_episode_in_
     assert not _holds(0.99, {"success_rate_min": 0.98, "episodes_min": 900.0}, num_envs=128)
     assert not _holds(None, {"success_rate_min": 1.0, "episodes_min": 900.0}, num_envs=128)
     assert not _holds(0.99, {"success_rate_min": float("nan"), "episodes_min": float("nan")}, num_envs=4)
+
+
+def test_an_interrupt_keeps_only_chunks_that_are_in_the_metrics(tmp_path, capsys, monkeypatch):
+    """Ctrl-C after a chunk has trained but before its row is logged: the checkpoint saved at the
+    interrupt is the last logged chunk's, so metrics.csv holds a row for every saved step."""
+    from mjxrl import driver, train
+
+    real, calls = driver._log, []
+
+    def log_then_stop(*args, **kwargs):
+        calls.append(kwargs["env_steps"])
+        if len(calls) == 2:
+            raise KeyboardInterrupt  # as a signal arriving between the chunk's end and its row
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(driver, "_log", log_then_stop)
+    run_dir = tmp_path / "run"
+    args = [a for a in COMMON if a not in ("seeds=2", "checkpoint_every=1")]
+    args += ["algo.total_steps=160", "algo.num_chunks=4", "checkpoint_every=2"]
+    assert train.main([*args, f"run_dir={run_dir}"]) == 130
+    err = capsys.readouterr().err
+    assert "saved at 40 env steps" in err, err
+    rows = [int(r["env_steps"]) for r in csv.DictReader((run_dir / "metrics.csv").open())]
+    assert rows == [40] and _saved_steps(run_dir) == [40], (rows, _saved_steps(run_dir))
+    monkeypatch.setattr(driver, "_log", real)
+    assert train.main([*args, "resume=true", f"run_dir={run_dir}"]) == 0
+    rows = [int(r["env_steps"]) for r in csv.DictReader((run_dir / "metrics.csv").open())]
+    assert rows == [40, 80, 120, 160], rows

@@ -315,3 +315,30 @@ def test_a_table_file_entry_of_the_wrong_type_is_one_line_naming_it(tmp_path, wh
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith(f"error: {path}: {'.'.join(where)} must be "), err
     assert err[0].endswith(f"got {value!r}"), err
+
+
+def test_a_table_of_pending_cells_is_continued_and_a_foreign_one_refused(tmp_path):
+    """The table's JSON of an earlier call lists cells not started yet (no run directory): it is the
+    table's own, and the next call continues it; a cell that ran but whose directory is gone, or one
+    outside the run root, makes it someone else's."""
+    from mjxrl import reproduction
+    from mjxrl.cli import UsageError
+
+    root = tmp_path / "runs" / "tiny" / "smoke"
+    (root / "a").mkdir(parents=True)
+    path = tmp_path / "tiny_smoke.json"
+
+    def check(cells):
+        path.write_text(json.dumps({"table": "tiny", "cells": cells}))
+        reproduction._check_output(path, root, False, "tiny")
+
+    check([{"run_dir": str(root / "a"), "status": "evaluated"}, {"run_dir": str(root / "b"), "status": "pending"}])
+    for bad in (
+        [{"run_dir": str(root / "b"), "status": "stopped"}],
+        [{"run_dir": str(tmp_path / "elsewhere"), "status": "pending"}],
+    ):
+        with pytest.raises(UsageError, match="not this table's own"):
+            check(bad)
+    path.write_text(json.dumps({"table": "other", "cells": []}))
+    with pytest.raises(UsageError, match="not this table's own"):
+        reproduction._check_output(path, root, False, "tiny")
