@@ -6,6 +6,7 @@ Drawn by `python -m mjxrl.train` into every run's `learning_curves.png` and by `
 """
 
 import csv
+import warnings
 from pathlib import Path
 
 import matplotlib
@@ -18,6 +19,18 @@ from planners import maps
 matplotlib.use("Agg")  # files only; no display is needed or opened
 
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.ticker import FuncFormatter  # noqa: E402
+
+
+def _steps(value: float, _position=None) -> str:
+    """An env-step tick: 150k, 1.5M (full numbers ran into each other under a panel)."""
+    for size, unit in ((1e9, "G"), (1e6, "M"), (1e3, "k")):
+        if abs(value) >= size:
+            return f"{value / size:g}{unit}"
+    return f"{value:g}"
+
+
+STEPS = FuncFormatter(_steps)
 
 
 def read_metrics(run_dir: Path) -> dict[str, np.ndarray]:
@@ -47,6 +60,8 @@ def learning_curves(run_dirs: list[Path], out: Path, labels: list[str] | None = 
                 if std is not None:
                     ax.fill_between(m[x_key], mean - std, mean + std, color=line.get_color(), alpha=0.2, lw=0)
                 ax.set_xlabel(x_name)
+                if x_key == "env_steps":
+                    ax.xaxis.set_major_formatter(STEPS)
                 ax.set_ylabel(name)
                 ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8)
@@ -79,12 +94,14 @@ def seed_bands(groups: dict[str, dict[str, list[Path]]], out: Path, key: str = "
             length = min(len(m["env_steps"]) for m in series)
             x = series[0]["env_steps"][:length]
             y = np.stack([m[key][:length] for m in series])
-            with np.errstate(all="ignore"):
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # a chunk where no episode ended: NaN, not drawn
                 mean, std = np.nanmean(y, 0), np.nanstd(y, 0)
             (line,) = ax.plot(x, mean, label=f"{label} ({len(series)})")
             ax.fill_between(x, mean - std, mean + std, color=line.get_color(), alpha=0.2, lw=0)
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("environment steps")
+        ax.xaxis.set_major_formatter(STEPS)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
     for ax in list(axes.flat)[n:]:

@@ -39,6 +39,10 @@ class ExportArgs:
 def _main(argv: list[str]) -> int:
     runtime.configure()
     args, _ = cli.parse(ExportArgs, argv)
+    if runs.RunDir(args.run).config.is_file():  # (else `export` says what is wrong, alone on its line)
+        print(
+            f"exporting {args.run} as {args.format} (tracing the policy, checking it against JAX) ...", file=sys.stderr
+        )
     meta = cli.interruptible(export, args.run, args.format, args.seed_index)
     print(
         f"exported {meta['algo']} on {meta['env']} ({meta['env_steps']:,} steps) as {meta['format']} -> "

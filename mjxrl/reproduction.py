@@ -29,6 +29,7 @@ from rich.console import Console
 
 from mjxrl import cli, config, curves, distributed, driver, evaluation, papers, program, report, runs, runtime
 from mjxrl.cli import UsageError
+from mjxrl.progress import Progress
 
 TABLES = config.CONFIG_DIR / "table"
 SCALES = ("gpu", "cpu", "smoke")
@@ -284,7 +285,7 @@ def _curves(record: dict, path: Path) -> None:
         curves.seed_bands(groups, path, "success_rate")
 
 
-KEPT = "the trained cells are kept; the same command evaluates them and goes on"  # an interrupt in the protocol
+KEPT = "the cells trained so far are kept; the same command goes on from them"  # an interrupt in the protocol
 
 
 def _evaluate(cells: list[Cell], rows: list[dict], planners: tuple, settings: dict, plans: Path) -> None:
@@ -294,8 +295,16 @@ def _evaluate(cells: list[Cell], rows: list[dict], planners: tuple, settings: di
     have, every process reads every cell's evaluation back."""
     e_args = evaluation.EvaluateArgs(run=Path("."), planners=planners, **settings)
     mine = cells[jax.process_index() :: jax.process_count()]
-    runs_of = [c.cfg.run_dir for c in mine]
-    results = cli.interruptible(evaluation.evaluate_runs, runs_of, e_args, plans=plans) if mine else []
+    results = []
+    if mine:
+        lanes = f"{len(mine)} cells as lanes of one call" if len(mine) > 1 else "the cell"
+        distributed.console().print(f"evaluating {lanes} by the protocol ...", highlight=False)
+        progress = Progress()
+        try:
+            run_dirs = [c.cfg.run_dir for c in mine]
+            results = cli.interruptible(evaluation.evaluate_runs, run_dirs, e_args, progress=progress, plans=plans)
+        finally:
+            progress.close()
     for cell, result in zip(mine, results, strict=True):
         report.write_evaluation(cell.cfg.run_dir, result)
     distributed.barrier(f"mjxrl: cells evaluated from {cells[0].cfg.run_dir}")

@@ -3,6 +3,7 @@ exit status 130 (143 for SIGTERM), no traceback (each command a real process, it
 default, the signal sent once its stderr shows the phase)."""
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -12,14 +13,14 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import TINY_OMNI
+from tests.conftest import TINY_OMNI, TINY_PANDA
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _stop(words: list[str], phase: str, sig: int, cwd: Path, after: float = 0.5) -> tuple[int, float, list[str]]:
+def _stop(words: list[str], phase: str | None, sig: int, cwd: Path, after: float = 0.5) -> tuple[int, float, list[str]]:
     """(exit status, seconds from the signal to the exit, stderr lines) of `python -m WORDS` signalled
-    `after` seconds past the first stderr line holding `phase`."""
+    `after` seconds past the first stderr line holding `phase` (None: past the process's start)."""
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen(
         [sys.executable, "-m", *words],
@@ -35,11 +36,13 @@ def _stop(words: list[str], phase: str, sig: int, cwd: Path, after: float = 0.5)
     def read():
         for line in proc.stderr:
             lines.append(line.rstrip("\n"))
-            if phase in line:
+            if phase is not None and phase in line:
                 seen.set()
 
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
+    if phase is None:
+        seen.set()
     try:
         assert seen.wait(300), f"never reached {phase!r}: {lines[-20:]}"
         time.sleep(after)
@@ -71,3 +74,56 @@ def test_train_stops_within_two_seconds_while_it_compiles(tmp_path, sig, status)
     assert err[-1] == "interrupted" and not any("Traceback" in x for x in err), err[-10:]
     time.sleep(3)  # no crash afterwards: the process is gone, nothing else was written
     assert {p.name for p in run_dir.iterdir()} <= {"checkpoints"} if run_dir.exists() else True
+
+
+def _clean(code: int, took: float, err: list[str], status: int = 130, line: str = "interrupted") -> None:
+    assert code == status and took <= 2.0, (code, took, err[-5:])
+    assert err and err[-1].startswith(line) and not any("Traceback" in x for x in err), err[-10:]
+
+
+@pytest.mark.parametrize("phase, after", [(None, 0.3), ("exporting", 1.0)])  # importing its modules; exporting
+def test_export_stops_within_two_seconds_in_any_phase(tiny_panda_run, tmp_path, phase, after):
+    run = shutil.copytree(tiny_panda_run, tmp_path / "run")  # the shared run's export/ left alone
+    _clean(*_stop(["mjxrl.export", f"run={run}"], phase, signal.SIGINT, tmp_path, after=after))
+
+
+def test_evaluate_stops_within_two_seconds_while_it_runs_episodes(tiny_panda_run, tmp_path):
+    words = ["mjxrl.evaluate", f"run={tiny_panda_run}", "n_configs=200", "repeats=10", "planners=none"]
+    _clean(*_stop(words, "rho_find episodes", signal.SIGTERM, tmp_path, after=1.0), status=143)
+
+
+def test_navigate_stops_within_two_seconds_while_it_runs(tmp_path):
+    words = ["mjxrl.navigate", f"map={ROOT / 'envs' / 'omni' / 'maps' / 'lab.txt'}", "n=8", f"out={tmp_path}"]
+    _clean(*_stop(words, None, signal.SIGINT, tmp_path, after=8.0))
+    assert not (tmp_path / "navigation.json").exists()
+
+
+def test_plan_grid_stops_within_two_seconds_while_it_solves(tmp_path):
+    big = tmp_path / "big.txt"
+    big.write_text("S" + "." * 1199 + "\n" + ("." * 1200 + "\n") * 1198 + "." * 1199 + "G\n")
+    _clean(*_stop(["mjxrl.plan", "grid", f"map={big}"], "value iteration on 1200 x 1200", signal.SIGINT, tmp_path))
+
+
+TABLE = """
+name: sig
+paper: safety
+envs: [panda]
+algos: [sac]
+seeds: [0]
+rows:
+  ours: []
+scales:
+  smoke:
+    train: [{train}]
+    evaluate: {{n_configs: 200, repeats: 10, safety_configs: 200, batch: 500}}
+"""
+
+
+@pytest.mark.parametrize("phase", ["initialising", "rho_find episodes"])  # compiling; the protocol's episodes
+def test_reproduce_stops_within_two_seconds_and_says_what_goes_on(tmp_path, phase):
+    table = tmp_path / "sig.yaml"
+    table.write_text(TABLE.format(train=", ".join(TINY_PANDA[2:])))
+    words = ["mjxrl.reproduce", f"table={table}", "scale=smoke", f"runs={tmp_path / 'runs'}", f"out={tmp_path}"]
+    _clean(*_stop(words, phase, signal.SIGINT, tmp_path, after=1.0), line="interrupted: the cells trained so far")
+    cell = tmp_path / "runs" / "sig" / "smoke" / "panda" / "sac" / "ours" / "seed0"
+    assert (cell / "train_eval.json").is_file() == (phase != "initialising")
