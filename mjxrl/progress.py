@@ -37,16 +37,25 @@ CPU_RATES = {
     "lazyprm planning": (30.0, 0.11),
 }
 KEPT = 8  # runs of a stage kept for its line
+# Kept runs forecast sizes up to REACH times the largest of them. Beyond, a fit through small runs (their
+# seconds mostly compilation, the slope noise) once forecast hours for a 10-minute evaluation: their
+# fixed seconds are kept and the seconds a unit are the 2-core CPU's (no forecast where there is none).
+REACH = 10
 
 
 def device_kind() -> str:
     return jax.local_devices()[0].device_kind
 
 
-def _line(runs: list[list[float]], prior: tuple[float, float] | None) -> tuple[float, float] | None:
+def _line(
+    runs: list[list[float]], prior: tuple[float, float] | None, units: float | None = None
+) -> tuple[float, float] | None:
     """(fixed seconds, seconds a unit) through the kept (units, seconds) of a stage: a least-squares line
-    over two sizes or more; from one size, the prior's seconds a unit and the rest fixed."""
+    over two sizes or more; from one size, the prior's seconds a unit and the rest fixed. For `units`
+    beyond REACH times the largest size kept: the runs' least seconds as fixed, the prior's slope."""
     sizes = {u for u, _ in runs}
+    if runs and units is not None and units > REACH * max(sizes):
+        return (min(t for _, t in runs), prior[1]) if prior else None
     if len(sizes) >= 2:
         u, t = np.array(runs, float).T
         slope, fixed = np.polyfit(u, t, 1)
@@ -82,7 +91,7 @@ class Rates:
         each = {}
         for stage, units in stages:
             runs = [r for r in measured.get(stage, []) if isinstance(r, list) and len(r) == 2 and r[0] > 0]
-            line = _line(runs, CPU_RATES.get(stage) if cpu else None)
+            line = _line(runs, CPU_RATES.get(stage) if cpu else None, units)
             if line is not None:
                 each[stage] = line[0] + line[1] * units
         seen = any(stage in measured for stage, _ in stages)

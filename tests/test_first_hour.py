@@ -21,7 +21,22 @@ from agents import rollout
 from envs.brax_env import BraxConfig, BraxEnv
 from envs.omni.primitive import OmniPrimitive, PrimitiveConfig
 from envs.panda.reach import PandaReach, ReachConfig
-from mjxrl import cli, config, curves, driver, evaluate, logger, navigate, navigation, plan, plot, progress, runs, train
+from mjxrl import (
+    cli,
+    config,
+    curves,
+    driver,
+    evaluate,
+    evaluation,
+    logger,
+    navigate,
+    navigation,
+    plan,
+    plot,
+    progress,
+    runs,
+    train,
+)
 from planners import grid_vi, maps
 from robots import omni
 
@@ -237,6 +252,32 @@ def test_rates_fit_a_line_through_the_sizes_seen_and_start_from_the_cpus(tmp_pat
     assert rates.estimate([("x", 10), ("never seen", 3)])[0] is None  # a stage without a rate: no total
     (tmp_path / "rates.json").write_text("{not json")
     assert rates.estimate([("prm planning", 500)])[0] == pytest.approx(fixed + 500 * per)
+
+
+def test_small_evaluations_do_not_throw_the_default_evaluations_forecast(tmp_path):
+    """The stages kept by two small `evaluate` runs on this 2-core CPU (4 and 8 configurations: their
+    seconds mostly compilation, PRM's second faster than its first with a warm cache) are too small to
+    tell the seconds of 500: the default evaluation's forecast stays within a factor of 2 of the one
+    from the rates of a default evaluation on a 2-core CPU (a line through those two runs said 82 min)."""
+    small = {
+        "prm planning": [[4, 39.078], [8, 19.304]],
+        "rho_collide episodes": [[4, 0.566], [8, 0.449]],
+        "rho_find episodes": [[8, 29.692], [16, 32.556]],
+        "rrt planning": [[4, 32.47], [8, 29.985]],
+    }
+    (tmp_path / "rates.json").write_text(json.dumps({progress.device_kind(): small}))
+    default = evaluation.stages(evaluation.EvaluateArgs(run=Path(".")), "panda")
+    assert dict(default) == {
+        "rho_find episodes": 5000,
+        "rho_collide episodes": 1000,
+        "rrt planning": 500,
+        "prm planning": 500,
+    }
+    total = progress.Rates(tmp_path / "rates.json").estimate(default)[0]
+    prior = progress.Rates(tmp_path / "none.json").estimate(default)[0]
+    assert prior / 2 <= total <= prior * 2, (total, prior)
+    fits = {stage: progress._line(runs, None) for stage, runs in small.items()}  # the old forecast
+    assert sum(f[0] + f[1] * dict(default)[stage] for stage, f in fits.items()) > 60 * 60
 
 
 def test_evaluate_reports_its_stages_and_counts_the_planners_in_its_time(tiny_panda_run, capsys):
