@@ -27,6 +27,7 @@ import importlib.util
 import os
 import platform
 import sys
+import threading
 from importlib import metadata
 from pathlib import Path
 
@@ -73,7 +74,8 @@ def _initialize_distributed(jax) -> None:
         ) from None
     # a process that fails or is killed makes the others stop within about the timeout, never hang: our
     # watchdog (`_watch`) says so in one line before JAX's own heartbeat check aborts the process
-    kwargs: dict = {"initialization_timeout": timeout, "heartbeat_timeout_seconds": 2 * timeout + 10}
+    # JAX's own wait for the processes to join is longer than ours (`_joined_within`), which names them
+    kwargs: dict = {"initialization_timeout": timeout + 30, "heartbeat_timeout_seconds": 2 * timeout + 10}
     kwargs["shutdown_timeout_seconds"] = timeout
     if address is None:
         if not any(k in env for k in CLUSTERS):
@@ -98,9 +100,12 @@ def _initialize_distributed(jax) -> None:
             _wait_for(address, timeout)
     if not any(importlib.util.find_spec(p) for p in _GPU_PLUGINS):
         jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    joined = _joined_within(timeout, kwargs.get("num_processes") or env.get("SLURM_NTASKS") or "all")
     try:
         jax.distributed.initialize(**kwargs)
+        joined.set()
     except Exception as e:  # noqa: BLE001 (the runtime's errors have no common type)
+        joined.set()
         where = f" at {address}" if address else ""
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise UsageError(
@@ -108,6 +113,27 @@ def _initialize_distributed(jax) -> None:
         ) from None
     if jax.process_count() > 1:
         _watch(jax.process_index(), jax.process_count(), timeout)
+
+
+def _joined_within(timeout: float, count) -> threading.Event:
+    """An event to set once every process has joined; if it is not set within `timeout` s, one line
+    saying so ends this process (exit 1): JAX would end it later with a C++ abort that the supervisor
+    could only read as a process of the run that failed or was killed."""
+    joined = threading.Event()
+
+    def wait() -> None:
+        if not joined.wait(timeout):
+            pid = os.environ.get("JAX_PROCESS_ID", os.environ.get("SLURM_PROCID", "?"))
+            sys.stderr.write(
+                f"error: process {pid}: not every one of the run's {count} processes joined within {timeout:g} s "
+                "(MJXRL_DISTRIBUTED_TIMEOUT); start each with the same JAX_COORDINATOR_ADDRESS and "
+                "JAX_NUM_PROCESSES and its own JAX_PROCESS_ID\n"
+            )
+            sys.stderr.flush()
+            os._exit(1)
+
+    threading.Thread(target=wait, daemon=True, name="join watchdog").start()
+    return joined
 
 
 def _watch(me: int, count: int, timeout: float) -> None:

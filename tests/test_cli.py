@@ -171,3 +171,76 @@ def test_a_figure_path_of_the_wrong_kind_is_one_line(tmp_path, capsys):
         assert plot.main([f"runs={tmp_path}", f"out={out}"]) == 2
         assert capsys.readouterr().err.strip().splitlines() == [f"error: {expected}"]
     assert note.read_text() == "mine"
+
+
+def _bad_values(annotation) -> list[str]:
+    """Words no field of this type allows: of the wrong type, and numbers beyond any field's range."""
+    from mjxrl import cli
+
+    kind, _ = cli._inner(annotation)
+    return {bool: ["maybe"], int: ["x1", "1.5", str(2**40)], float: ["x1", "inf", "nan"]}.get(kind, [])
+
+
+def _commands():
+    """(command, spec, sections, words it needs) of every command but `train`, from the doors' own parse."""
+    from mjxrl import evaluation, export, navigation, planning, plot, reproduction
+    from planners import grid_vi
+    from planners.sampling import PlannerConfig
+
+    return [
+        ("evaluate", evaluation.EvaluateArgs, {"planner": PlannerConfig()}),
+        ("export", export.ExportArgs, {}),
+        ("navigate", navigation.NavigateArgs, {"grid": grid_vi.GridConfig()}),
+        ("plan grid", planning.GridArgs, {"grid": grid_vi.GridConfig()}),
+        ("plan panda", planning.PandaArgs, {"planner": PlannerConfig()}),
+        ("plot", plot.PlotArgs, {}),
+        ("reproduce", reproduction.ReproduceArgs, {}),
+    ]
+
+
+def test_every_field_of_every_command_refuses_a_bad_value_naming_its_key():
+    """Generated from the config dataclasses (a new field is covered without a new test): every
+    boolean, integer and number field of every command, env and algorithm given a value of the wrong
+    type or beyond any range is a UsageError naming the key, never another exception."""
+    import dataclasses
+    import typing
+
+    from mjxrl import cli, config
+    from mjxrl.registry import ALGOS, ENVS
+
+    tried = 0
+
+    def refused(key: str, run) -> None:
+        nonlocal tried
+        with pytest.raises(cli.UsageError) as caught:
+            run()
+        assert key in str(caught.value) and "\n" not in str(caught.value), (key, str(caught.value))
+        tried += 1
+
+    def fields(cls):
+        hints = typing.get_type_hints(cls)
+        return [(f.name, hints[f.name]) for f in dataclasses.fields(cls)]
+
+    for name, kind in fields(config.RunConfig):
+        for bad in _bad_values(kind):
+            refused(name, lambda w=f"{name}={bad}": config.load([w]))
+    for env in ENVS.names():
+        for name, kind in fields(ENVS.get(env).config):
+            for bad in _bad_values(kind):
+                key = f"env.{name}"
+                refused(key, lambda w=f"{key}={bad}", env=env: config.load([f"env={env}", w]))
+    for algo in ALGOS.names():
+        for name, kind in fields(ALGOS.get(algo).config):
+            for bad in _bad_values(kind):
+                key = f"algo.{name}"
+                refused(key, lambda w=f"{key}={bad}", algo=algo: config.load([f"algo={algo}", w]))
+    for _, spec, sections in _commands():
+        needed = [f.name for f in dataclasses.fields(spec) if f.default is cli.REQUIRED]  # given: a path
+        keys = [(f"{n}", k) for n, k in fields(spec)]
+        keys += [(f"{s}.{n}", k) for s, default in sections.items() for n, k in fields(type(default))]
+        for key, kind in keys:
+            words = [f"{n}=x" for n in needed if n != key]
+            for bad in _bad_values(kind):
+                run = lambda w=[*words, f"{key}={bad}"], spec=spec, sections=sections: cli.parse(spec, w, sections)  # noqa: E731
+                refused(key, run)
+    assert tried > 300, tried

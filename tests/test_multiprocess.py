@@ -48,13 +48,14 @@ def launch(
     timeout: str = "20",
     command: str = "mjxrl.train",
     slurm: bool = False,
+    started: int | None = None,
 ) -> list:
     """`python -m COMMAND WORDS` as `processes` processes of one run (Popen objects, output piped): with
     the README's variables, or with those `srun` sets for its tasks on one node (`slurm`), which JAX
-    reads by itself."""
+    reads by itself; only the first `started` of them where given)."""
     port, job = free_port(), slurm_job_id()
     out = []
-    for i in range(processes):
+    for i in range(processes if started is None else started):
         env = {
             **{k: v for k, v in os.environ.items() if not k.startswith(("SLURM_", "JAX_"))},
             "MJXRL_DISTRIBUTED": "1",
@@ -207,3 +208,14 @@ def test_several_processes_refuse_what_they_cannot_split_in_one_line(tmp_path):
     for code, err in finish(launch(words, devices_each=2)):
         assert code == 2, err[-2000:]
         assert "neither is a multiple of 4" in err.strip().splitlines()[-1], err[-2000:]
+
+
+def test_a_process_that_never_joins_is_named_as_such(tmp_path):
+    """Two processes announced, one started: within the timeout the one started says the others did not
+    join (not that one failed or was killed), one line, exit 1."""
+    (first,) = launch([*TINY_OMNI, f"run_dir={tmp_path}/r"], timeout="8", started=1)
+    tick = time.monotonic()
+    _, err = first.communicate(timeout=120)
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert first.returncode == 1 and time.monotonic() - tick < 60, (first.returncode, lines[-5:])
+    assert len(lines) == 1 and "not every one of the run's 2 processes joined within 8 s" in lines[0], lines
