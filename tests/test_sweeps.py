@@ -207,7 +207,7 @@ def test_the_shipped_tables_load_and_group_as_their_comments_say(tmp_path):
 
     expected = {
         ("safety", "gpu"): (72, 4),  # one program per algorithm and row: six scenes x three seeds its lanes
-        ("safety", "cpu"): (6, 1),
+        ("safety", "cpu"): (12, 1),  # both rows' six scenes: one program (the same networks)
         ("safety", "smoke"): (8, 2),
         ("smoothness", "gpu"): (144, 4),  # one per algorithm
         ("smoothness", "cpu"): (4, 1),

@@ -16,12 +16,16 @@ scales:
     train: [algo.num_envs=128, algo.total_steps=1000000, algo.buffer_size=500000, algo.batch_size=1024,
             algo.grad_updates_per_step=4, algo.num_chunks=10, eval_episodes=256]
     evaluate: {n_configs: 500, repeats: 10, safety_configs: 1000, batch: 5000}
-  cpu:                            # about an hour on two cores: every scene, SAC, our row, one seed: one program
-    train: [algo.num_envs=16, algo.total_steps=150000, algo.num_chunks=5, eval_episodes=64]
+  cpu:                            # under an hour on two cores: every scene, SAC, both rows, one seed: one program
+    # of 12 lanes. Both rows train the thesis' networks with 32 arms (its update costs a fifth of the default
+    # network's, the step a third: found one cell at a time, benchmarks/README.md); rows differ in traced keys.
+    train: [algo.num_envs=32, algo.total_steps=300000, algo.num_chunks=10, eval_episodes=64]
     evaluate: {n_configs: 100, repeats: 4, safety_configs: 200, batch: 1000}
     algos: [sac]
-    rows: [ours]
     seeds: [0]
+    rows:
+      thesis: [env.collision_reward=-1000, network=thesis]
+      ours: [env.clearance_obs=true, env.shaping=10, network=thesis]
   smoke:
     train: [algo.num_envs=4, algo.total_steps=200, algo.num_chunks=2, algo.learning_starts=0,
             algo.batch_size=16, algo.buffer_size=400, algo.grad_updates_per_step=1, eval_episodes=4]
