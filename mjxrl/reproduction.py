@@ -232,8 +232,25 @@ def _finished(cell: Cell, learner) -> bool:
     return result.get("env_steps") == learner.total_steps or bool(result.get("stopped_early"))
 
 
+REACHED = 0.99  # the training success whose first chunk a table reports (env steps, the program's wall time)
+
+
+def _reached(run_dir: Path, level: float = REACHED) -> tuple[int, float] | None:
+    """(env steps, wall seconds) at the end of the first chunk of `run_dir`'s metrics.csv whose training
+    success was at least `level`; None where none was (or no metrics are there)."""
+    if not runs.RunDir(run_dir).metrics.is_file():
+        return None
+    m = curves.read_metrics(Path(run_dir))
+    if "success_rate" not in m or not len(m["success_rate"]):
+        return None
+    hit = np.flatnonzero(np.nan_to_num(m["success_rate"], nan=0.0) >= level)
+    return (int(m["env_steps"][hit[0]]), float(m["wall_time"][hit[0]])) if hit.size else None
+
+
 def _aggregate(rows: list[dict], paper: str | None, todo: list[Cell]) -> list[dict]:
-    """Mean and standard deviation over seeds of each (env, algo, row), with the paper's figures."""
+    """Mean and standard deviation over seeds of each (env, algo, row), with the paper's figures, and
+    the env steps and wall seconds to the first chunk of training success REACHED (means over the seeds
+    that reached it; `reached` counts them)."""
     out: dict[tuple, list] = {}
     for r, cell in zip(rows, todo, strict=True):
         if r.get("evaluation") is not None:
@@ -246,6 +263,11 @@ def _aggregate(rows: list[dict], paper: str | None, todo: list[Cell]) -> list[di
             if values:
                 entry[k], entry[f"{k}_std"] = float(np.mean(values)), float(np.std(values))
         entry["diverged"] = sum(g["status"] == "diverged" for g, _ in group)
+        hits = [h for g, _ in group if (h := _reached(Path(g["run_dir"]))) is not None]
+        entry["reached"] = len(hits)
+        if hits:
+            entry["steps_to_reached"] = float(np.mean([h[0] for h in hits]))
+            entry["seconds_to_reached"] = float(np.mean([h[1] for h in hits]))
         entry.update({f"paper_{k}": v for k, v in _paper(paper, group[0][1]).items()})
         table.append(entry)
     return table
@@ -259,8 +281,14 @@ def _markdown(record: dict) -> str:
         "",
         "Ours: mean ± standard deviation over seeds; paper: its figure for the same cell.",
         "",
-        "| env | algo | row | seeds | " + " | ".join(f"{k} | paper" for k in shown) + " |",
-        "| --- | --- | --- | --- | " + " | ".join("--- | ---" for _ in shown) + " |",
+        f"Training success {REACHED:g}: the env steps and the program's wall time (setup and compilation "
+        "included) at the end of the first chunk whose training episodes succeeded that often, means over "
+        "the seeds that got there (how many); a figure no paper publishes.",
+        "",
+        "| env | algo | row | seeds | "
+        + " | ".join(f"{k} | paper" for k in shown)
+        + f" | training success {REACHED:g} at |",
+        "| --- | --- | --- | --- | " + " | ".join("--- | ---" for _ in shown) + " | --- |",
     ]
     for r in rows:
         mark = f" ({r['diverged']} diverged)" if r["diverged"] else ""
@@ -268,6 +296,11 @@ def _markdown(record: dict) -> str:
         for k in shown:
             cells.append(f"{r[k]:.3f} ± {r[k + '_std']:.3f}" if k in r else "-")
             cells.append(f"{r['paper_' + k]:.3f}" if f"paper_{k}" in r else "-")
+        if r.get("reached"):
+            at = f"{r['steps_to_reached'] / 1e3:,.0f}k steps, {r['seconds_to_reached']:,.0f} s"
+            cells.append(at + (f" ({r['reached']} of {r['seeds']})" if r["reached"] < r["seeds"] else ""))
+        else:
+            cells.append("not reached")
         lines.append(f"| {r['env']} | {r['algo']} | {r['row']} | {r['seeds']}{mark} | " + " | ".join(cells) + " |")
     pending = [c for c in record["cells"] if c.get("evaluation") is None]
     if pending:

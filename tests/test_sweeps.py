@@ -342,3 +342,52 @@ def test_a_table_of_pending_cells_is_continued_and_a_foreign_one_refused(tmp_pat
     path.write_text(json.dumps({"table": "other", "cells": []}))
     with pytest.raises(UsageError, match="not this table's own"):
         reproduction._check_output(path, root, False, "tiny")
+
+
+def test_a_table_reports_the_first_chunk_that_reached_the_training_success(tmp_path):
+    """From a cell's metrics.csv: the env steps and wall time of the first chunk whose training success
+    is >= 0.99 (a chunk where no episode ended, an empty cell, is not one); none where it never was."""
+    from mjxrl import reproduction
+
+    run = tmp_path / "cell"
+    run.mkdir()
+    (run / "metrics.csv").write_text(
+        "env_steps,wall_time,success_rate\n30000,100.5,0.5\n60000,190.0,\n90000,280.25,0.992\n120000,370.0,0.98\n"
+    )
+    assert reproduction._reached(run) == (90000, 280.25)
+    assert reproduction._reached(run, 0.995) is None
+    assert reproduction._reached(tmp_path / "nothing") is None
+    record = {
+        "table": "t",
+        "scale": "cpu",
+        "device": {"device_kind": "cpu"},
+        "date": "2026-12-21",
+        "cells": [{"evaluation": {}}],
+        "rows": [
+            {
+                "env": "panda",
+                "algo": "sac",
+                "row": "ours",
+                "seeds": 2,
+                "diverged": 0,
+                "rho_find": 1.0,
+                "rho_find_std": 0.0,
+                "reached": 1,
+                "steps_to_reached": 90000.0,
+                "seconds_to_reached": 280.25,
+            },
+            {
+                "env": "panda_poles",
+                "algo": "sac",
+                "row": "ours",
+                "seeds": 1,
+                "diverged": 0,
+                "rho_find": 0.8,
+                "rho_find_std": 0.0,
+                "reached": 0,
+            },
+        ],
+    }
+    text = reproduction._markdown(record)
+    assert "| panda | sac | ours | 2 | 1.000 ± 0.000 | - | 90k steps, 280 s (1 of 2) |" in text, text
+    assert "| panda_poles | sac | ours | 1 | 0.800 ± 0.000 | - | not reached |" in text, text
