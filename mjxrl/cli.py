@@ -184,6 +184,29 @@ def parse(spec: type, argv: list[str], sections: dict[str, Any] | None = None) -
     return args, built
 
 
+def writable(path: Path | str, key: str, directory: bool = False) -> None:
+    """Refuse, before any work, an output `key=path` the command could not write at its end: a file
+    named where a directory is (or, with `directory`, a directory where a file is), a path under a
+    file, or a place that takes no files. Nothing is created: the nearest existing folder on the way
+    is tried with a temporary file, removed at once."""
+    import tempfile
+
+    path = Path(path)
+    if path.exists() and path.is_dir() != directory:
+        what = "a directory" if path.is_dir() else "a file"
+        raise UsageError(f"{key}={path} is {what}; {key} names {'a directory' if directory else 'a file'}")
+    folder = path if directory and path.is_dir() else path.parent
+    while not folder.exists():
+        folder = folder.parent
+    if not folder.is_dir():
+        raise UsageError(f"{key}={path} lies under {folder}, which is a file")
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as e:
+        raise UsageError(f"{key}={path}: cannot write under {folder} ({e.strerror or e})") from None
+
+
 def parse_cell(text: str, key: str) -> tuple[int, int]:
     """`r,c` as (row, column)."""
     parts = text.split(",")

@@ -26,6 +26,7 @@ def _output(args: EvaluateArgs) -> Path:
     json_path = args.out or runs.RunDir(args.run).evaluation
     if json_path.exists() and not args.overwrite:
         raise cli.UsageError(f"{json_path} exists already; pass overwrite=true to replace it, or out=FILE.json")
+    cli.writable(json_path, "out")
     return json_path
 
 

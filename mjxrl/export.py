@@ -40,6 +40,7 @@ def _main(argv: list[str]) -> int:
     runtime.configure()
     args, _ = cli.parse(ExportArgs, argv)
     if runs.RunDir(args.run).config.is_file():  # (else `export` says what is wrong, alone on its line)
+        cli.writable(runs.RunDir(args.run).export, "run", directory=True)
         print(
             f"exporting {args.run} as {args.format} (tracing the policy, checking it against JAX) ...", file=sys.stderr
         )

@@ -20,6 +20,7 @@ from planners import grid_vi
 def _main(argv: list[str]) -> int:
     runtime.configure()
     args, sections = cli.parse(NavigateArgs, argv, {"grid": grid_vi.GridConfig()})
+    cli.writable(args.out, "out", directory=True)
     result = cli.interruptible(navigation.run, args, sections["grid"])
     tg, placed = result["time_to_goal_s"], result["obstacles_placed"]
     hidden = ""

@@ -39,6 +39,8 @@ def _main(argv: list[str]) -> int:
         record = cli.interruptible(planning.grid, args, sections["grid"])
     else:
         args, sections = cli.parse(PandaArgs, argv[1:], {"planner": PlannerConfig()})
+        if args.out is not None:
+            cli.writable(args.out, "out")
         record = planning.panda(args, sections["planner"])
     print(json.dumps(record))
     return 1 if record.get("reached") is False else 0

@@ -50,7 +50,9 @@ def default_out(run_dirs: list[Path]) -> Path:
 def _main(argv: list[str]) -> int:
     args, _ = cli.parse(PlotArgs, argv)
     dirs = [Path(d) for d in args.runs]
-    path = curves.learning_curves(dirs, args.out or default_out(dirs), list(args.labels) or None)
+    out = args.out or default_out(dirs)
+    cli.writable(out, "out")
+    path = curves.learning_curves(dirs, out, list(args.labels) or None)
     print(f"wrote {path}")
     return 0
 

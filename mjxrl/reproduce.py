@@ -17,6 +17,8 @@ from mjxrl.reproduction import ReproduceArgs, reproduce
 def _main(argv: list[str]) -> int:
     runtime.configure()
     args, _ = cli.parse(ReproduceArgs, argv)
+    cli.writable(args.runs, "runs", directory=True)
+    cli.writable(args.out, "out", directory=True)
     reproduce(args)
     return 0
 

@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 import yaml
 
-from mjxrl import config
+from mjxrl import cli, config
 from mjxrl.checkpoint import Checkpointer
 from mjxrl.cli import UsageError
 from mjxrl.registry import ALGOS, ENVS
@@ -161,6 +161,7 @@ def check_start(cfg: config.Config) -> None:
     where = RunDir(cfg.run_dir)
     if where.path.exists() and not where.path.is_dir():
         raise UsageError(f"run_dir={cfg.run_dir} is a file, not a directory; choose a directory for the run")
+    cli.writable(cfg.run_dir, "run_dir", directory=True)  # before the compilation, not at the first save
     if interrupted_start(where):  # stopped before its first checkpoint: the same command starts it again
         return
     steps = checkpoint_steps(where.checkpoints)

@@ -244,3 +244,32 @@ def test_every_field_of_every_command_refuses_a_bad_value_naming_its_key():
                 run = lambda w=[*words, f"{key}={bad}"], spec=spec, sections=sections: cli.parse(spec, w, sections)  # noqa: E731
                 refused(key, run)
     assert tried > 300, tried
+
+
+@pytest.mark.parametrize(
+    "command, words",
+    [
+        ("plan", ["panda", "n=2", "out=OUT/x.json"]),
+        ("navigate", ["map=envs/omni/maps/lab.txt", "n=1", "out=OUT/nav"]),
+        ("evaluate", ["run=TMP/none", "out=OUT/e.json"]),
+        ("plot", ["runs=TMP", "out=OUT/x.png"]),
+        ("reproduce", ["table=safety", "scale=smoke", "runs=TMP/runs", "out=OUT/tables"]),
+        ("train", ["env=panda", "run_dir=OUT/run"]),
+    ],
+)
+@pytest.mark.parametrize("where", ["under a file", "/proc"])
+def test_an_output_that_cannot_be_written_is_refused_before_the_work(
+    tmp_path, capsys, monkeypatch, command, words, where
+):
+    """Checked first, one line (was a traceback at the end of the work: 47 s of `plan panda`)."""
+    import importlib
+
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    out = str(blocker) if where == "under a file" else "/proc"
+    monkeypatch.chdir(ROOT)
+    words = [w.replace("OUT", out).replace("TMP", str(tmp_path)) for w in words]
+    main = importlib.import_module(f"mjxrl.{command}").main
+    assert main(words) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and ("which is a file" in err[0] or "cannot write under /proc" in err[0]), err
