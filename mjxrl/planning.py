@@ -73,18 +73,49 @@ def _rows(x, width):
     return np.reshape(np.asarray(x if x is not None else [], np.float32), (-1, width))
 
 
+FORMAT = "{'problems': [{'start': [7 angles], 'target': [x, y, z], 'boxes': [[6], ...], ...}]}"
+
+
+def _numbers(value, shape: tuple, where: str) -> np.ndarray:
+    """`value` as finite float32 numbers of `shape` (-1: any count), or a UsageError naming `where`."""
+    try:
+        if isinstance(value, str) or (isinstance(value, list) and any(isinstance(v, str | bool) for v in value)):
+            raise ValueError
+        array = np.asarray(value if value is not None else [], np.float32)
+        array = array.reshape(shape)
+    except (TypeError, ValueError):
+        want = " x ".join("N" if n == -1 else str(n) for n in shape)
+        raise cli.UsageError(f"{where} must be {want} numbers, got {json.dumps(value)[:80]}") from None
+    if not np.all(np.isfinite(array)):
+        raise cli.UsageError(f"{where} must be finite numbers, got {json.dumps(value)[:80]}")
+    return array
+
+
 def load_problems(path: Path, cfg: PlannerConfig, seed: int):
-    """Problems of a JSON file, padded to common obstacle counts (far-away boxes) and batched."""
+    """Problems of a JSON file, padded to common obstacle counts (far-away boxes) and batched; every value
+    checked first (one line naming the problem and the key)."""
     if not path.is_file():
         raise cli.UsageError(f"problems file {path} does not exist")
     try:
         items = json.loads(path.read_text())["problems"]
-        starts = np.asarray([p["start"] for p in items], np.float32).reshape(-1, 7)
-        targets = np.asarray([p["target"] for p in items], np.float32).reshape(-1, 3)
-    except (KeyError, TypeError, ValueError, json.JSONDecodeError) as e:
-        raise cli.UsageError(f"{path}: expected {{'problems': [{{'start': [7], 'target': [3], ...}}]}} ({e})") from None
+    except (KeyError, TypeError, ValueError) as e:
+        raise cli.UsageError(f"{path}: expected {FORMAT} ({e})") from None
+    if not isinstance(items, list) or not items or not all(isinstance(p, dict) for p in items):
+        raise cli.UsageError(f"{path}: 'problems' must be a non-empty list of {{'start': ..., 'target': ...}}")
+    for i, p in enumerate(items):
+        missing = [k for k in ("start", "target") if k not in p]
+        if missing:
+            raise cli.UsageError(f"{path}: problem {i} has no '{missing[0]}'; expected {FORMAT}")
+    starts = np.stack([_numbers(p["start"], (7,), f"{path}: problem {i}'s start") for i, p in enumerate(items)])
+    targets = np.stack([_numbers(p["target"], (3,), f"{path}: problem {i}'s target") for i, p in enumerate(items)])
     parts = {"boxes": 6, "spheres": 4, "capsules": 7}
-    arrays = {k: [_rows(p.get(k), w) for p in items] for k, w in parts.items()}
+    arrays = {
+        k: [_numbers(p.get(k), (-1, w), f"{path}: problem {i}'s {k}") for i, p in enumerate(items)]
+        for k, w in parts.items()
+    }
+    for i, p in enumerate(items):
+        if p.get("floor") is not None:
+            _numbers(p["floor"], (), f"{path}: problem {i}'s floor")
     # every kind padded to the largest count (collision.Obstacles.pad: rows far from the robot)
     padded = {}
     for kind, rows in arrays.items():

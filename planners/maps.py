@@ -104,7 +104,28 @@ def load_ros(path: Path, cell: float = 0.25, unknown_occupied: bool = True) -> M
     mode = meta.get("mode", "trinary")
     if mode != "trinary":
         raise MapError(f"map {path}: mode '{mode}' is not supported; allowed: trinary")
-    resolution = float(meta["resolution"])
+    def number(key: str, value=None) -> float:
+        value = meta[key] if value is None else value
+        try:
+            if isinstance(value, bool):
+                raise TypeError
+            out = float(value)
+        except (TypeError, ValueError):
+            raise MapError(f"map {path}: {key} must be a number, got {value!r}") from None
+        if not math.isfinite(out):
+            raise MapError(f"map {path}: {key} must be a finite number, got {value!r}")
+        return out
+
+    origin = meta["origin"]
+    if not isinstance(origin, list) or len(origin) < 2:
+        raise MapError(f"map {path}: origin must be a list [x, y, yaw], got {origin!r}")
+    ox, oy = number("origin", origin[0]), number("origin", origin[1])
+    thresholds = number("occupied_thresh"), number("free_thresh")
+    if not all(0.0 <= t <= 1.0 for t in thresholds):
+        raise MapError(f"map {path}: occupied_thresh and free_thresh must be in [0, 1], got {thresholds}")
+    if meta.get("negate", 0) not in (0, 1, True, False):
+        raise MapError(f"map {path}: negate must be 0 or 1, got {meta['negate']!r}")
+    resolution = number("resolution")
     if resolution <= 0 or cell < resolution:
         raise MapError(f"map {path}: resolution {resolution} m must be > 0 and at most the planning cell {cell} m")
     image = Path(path).parent / str(meta["image"])
@@ -121,8 +142,8 @@ def load_ros(path: Path, cell: float = 0.25, unknown_occupied: bool = True) -> M
     else:
         raise MapError(f"map {path}: image {image.name} is neither PGM nor PNG")
     p = pixels / 255.0 if int(meta.get("negate", 0)) else (255.0 - pixels) / 255.0
-    occupied = p > float(meta["occupied_thresh"])
-    unknown = ~occupied & ~(p < float(meta["free_thresh"]))
+    occupied = p > thresholds[0]
+    unknown = ~occupied & ~(p < thresholds[1])
     blocked = occupied | (unknown & unknown_occupied)
     k = cell / resolution
     if abs(k - round(k)) > 1e-6:
@@ -135,7 +156,6 @@ def load_ros(path: Path, cell: float = 0.25, unknown_occupied: bool = True) -> M
     cells = padded.reshape(rows, k, cols, k).any(axis=(1, 3))
     # the image's bottom-left pixel sits at `origin`; cell (rows - 1, 0) starts there as well when
     # the height is a multiple of k, otherwise the top-aligned cells reach below it
-    ox, oy = float(meta["origin"][0]), float(meta["origin"][1])
     return Map(cells, cell, (ox, oy - (rows * k - h) * resolution), {})
 
 

@@ -273,3 +273,55 @@ def test_an_output_that_cannot_be_written_is_refused_before_the_work(
     assert main(words) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and ("which is a file" in err[0] or "cannot write under /proc" in err[0]), err
+
+
+@pytest.mark.parametrize(
+    "text, expected",
+    [
+        ('{"starts": 3}', "expected {'problems'"),
+        ("nope", "expected {'problems'"),
+        ('{"problems": []}', "'problems' must be a non-empty list"),
+        ('{"problems": [{"start": [0, 0, 0, 0, 0, 0, 0]}]}', "problem 0 has no 'target'"),
+        ('{"problems": [{"start": [1, 2], "target": [0, 0, 0]}]}', "problem 0's start must be 7 numbers, got [1, 2]"),
+        ('{"problems": [{"start": ["a", 0, 0, 0, 0, 0, 0], "target": [0, 0, 0]}]}', "problem 0's start must be 7"),
+        ('{"problems": [{"start": [0, 0, 0, 0, 0, 0, 0], "target": [0, 0, "nan"]}]}', "problem 0's target must be 3"),
+        (
+            '{"problems": [{"start": [0, 0, 0, 0, 0, 0, 0], "target": [0, 0, 1], "boxes": [[1, 2]]}]}',
+            "boxes must be N x 6",
+        ),
+        ('{"problems": [{"start": [0, 0, 0, 0, 0, 0, 0], "target": [0, 0, 1], "floor": "low"}]}', "floor must be"),
+    ],
+)
+def test_a_careless_problems_file_is_one_line_naming_the_problem(tmp_path, capsys, text, expected):
+    from mjxrl import plan
+
+    path = tmp_path / "problems.json"
+    path.write_text(text)
+    assert plan.main(["panda", f"problems={path}"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and expected in err[0], err
+
+
+@pytest.mark.parametrize(
+    "lines, expected",
+    [
+        ({"resolution": "abc"}, "resolution must be a number, got 'abc'"),
+        ({"origin": 5}, "origin must be a list [x, y, yaw], got 5"),
+        ({"occupied_thresh": "high"}, "occupied_thresh must be a number, got 'high'"),
+        ({"free_thresh": 3}, "must be in [0, 1]"),
+        ({"negate": "yes"}, "negate must be 0 or 1"),
+    ],
+)
+def test_a_careless_ros_map_is_one_line_naming_the_key(tmp_path, lines, expected):
+    import yaml
+
+    from planners import maps
+
+    (tmp_path / "m.pgm").write_text("P2\n2 2\n255\n0 0 0 0\n")
+    meta = {"image": "m.pgm", "resolution": 0.05, "origin": [0, 0, 0], "occupied_thresh": 0.65, "free_thresh": 0.2}
+    (tmp_path / "m.yaml").write_text(yaml.safe_dump({**meta, **lines}))
+    with pytest.raises(maps.MapError) as caught:
+        maps.load(tmp_path / "m.yaml")
+    assert expected in str(caught.value) and "\n" not in str(caught.value), str(caught.value)
+    (tmp_path / "m.yaml").write_text(yaml.safe_dump(meta))
+    assert maps.load(tmp_path / "m.yaml").occupied.shape == (1, 1)
