@@ -121,3 +121,20 @@ def test_more_obstacles_than_fit_are_a_warning_and_the_json_says_how_many(tmp_pa
     record = json.loads((tmp_path / "navigation.json").read_text())
     placed = record["obstacles_placed"]
     assert record["obstacles_per_run"] == 500 and len(placed) == 1 and 0 < placed[0] < 500
+
+
+@pytest.mark.slow
+def test_the_readmes_navigate_examples_run_without_a_warning(tmp_path, capsys, monkeypatch):
+    """Every `python -m mjxrl.navigate` line of the README, as written (its output in tmp_path): exit 0,
+    and no warning (the lab example used to warn on every run that some runs had fewer obstacles)."""
+    import re
+
+    readme = (ROOT / "README.md").read_text()
+    examples = sorted(set(re.findall(r"python -m mjxrl\.navigate (map=[^\n`|]*)", readme)))
+    assert len(examples) >= 3, examples
+    monkeypatch.chdir(ROOT)
+    for i, words in enumerate(examples):
+        capsys.readouterr()
+        assert navigate.main([*words.split(), f"out={tmp_path / str(i)}"]) == 0, words
+        err = capsys.readouterr().err
+        assert "warning" not in err.lower(), (words, err)

@@ -127,3 +127,14 @@ def test_reproduce_stops_within_two_seconds_and_says_what_goes_on(tmp_path, phas
     _clean(*_stop(words, phase, signal.SIGINT, tmp_path, after=1.0), line="interrupted: the cells trained so far")
     cell = tmp_path / "runs" / "sig" / "smoke" / "panda" / "sac" / "ours" / "seed0"
     assert (cell / "train_eval.json").is_file() == (phase != "initialising")
+
+
+def test_train_stops_within_two_seconds_while_it_trains_and_keeps_what_it_logged(tmp_path):
+    run_dir = tmp_path / "run"
+    words = ["mjxrl.train", *TINY_OMNI[:-3], "algo.total_steps=400000", "algo.num_chunks=2500", "checkpoint_every=1000"]
+    code, took, err = _stop([*words, f"run_dir={run_dir}"], "steps ", signal.SIGINT, tmp_path, after=1.5)
+    _clean(code, took, err, line="interrupted: saved at")
+    assert "resume=true" in err[-1], err[-3:]
+    saved = sorted(int(p.name) for p in (run_dir / "checkpoints").iterdir() if p.name.isdigit())
+    logged = [int(line.split(",")[0]) for line in (run_dir / "metrics.csv").read_text().splitlines()[1:]]
+    assert saved and saved[-1] == logged[-1], (saved, logged[-3:])
