@@ -90,6 +90,7 @@ def main() -> None:
         keys = [*TRAIN, f"algo.total_steps={args.steps}", *VARIANTS[name], f"run_dir={run_dir}", "resume=true"]
         tick = time.perf_counter()
         if not (run_dir / "train_eval.json").is_file():
+            run_dir.mkdir(parents=True, exist_ok=True)  # resume=true starts a first run in an empty directory
             print(f"== {name}: python -m mjxrl.train {' '.join(keys)}", flush=True)
             subprocess.run([sys.executable, "-m", "mjxrl.train", *keys], check=True)
         result = json.loads((run_dir / "train_eval.json").read_text())

@@ -332,15 +332,17 @@ def train(
     console: Console | None = None,
     after: Callable[[list[int], list[dict]], None] | None = None,
     programs: list[tuple[list[int], Program]] | None = None,
+    start_missing: bool = False,
 ) -> list[dict]:
     """Train every cell of `cfgs`: every directory and resumed configuration checked first, then
     program after program (`train_program`; `programs`, `build(cfgs)` by default),
     `after(indices, outcomes)` called after each; the per-cell outcomes in the order of `cfgs`.
     Programs left when `deadline` passes (after one chunk at least) or after a program stopped are not
-    started, their cells "pending"."""
+    started, their cells "pending". `start_missing`: a cell of `resume=true` whose directory does not
+    exist yet starts there (a table's cells; a user's `resume=true` there is a mistyped directory)."""
     console = console or distributed.console()
     for cfg in cfgs:
-        runs.check_start(cfg)
+        runs.check_start(cfg, start_missing)
     programs = build(cfgs) if programs is None else programs
     for _, p in programs:
         for cfg in p.cfgs:

@@ -538,7 +538,7 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
                 cfgs = {i: c for i, c in zip(index, p.cfgs, strict=True)}  # padded as the whole program pads them
                 programs.append((left, p if whole else program.Program([cfgs[train[k]] for k in left])))
         try:
-            driver.train([todo[i].cfg for i in train], deadline, console, after, programs)
+            driver.train([todo[i].cfg for i in train], deadline, console, after, programs, start_missing=True)
         except cli.Interrupted as e:
             write()
             raise cli.Interrupted(f"{e}; the same command continues") from None

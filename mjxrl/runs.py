@@ -154,11 +154,37 @@ def interrupted_start(where: RunDir) -> bool:
     return not where.metrics.is_file() or len(where.metrics.read_text().strip().splitlines()) <= 1
 
 
-def check_start(cfg: config.Config) -> None:
+def nearest_runs(path: Path, most: int = 3) -> list[str]:
+    """Up to `most` run directories (holding a config.yaml) near `path`, the likeliest first: those under
+    its nearest existing folder, two levels deep at most (what a mistyped date or time was meant as)."""
+    import difflib
+
+    folder = Path(path).parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    found, frontier = [], [folder]
+    for _ in range(3):
+        below = []
+        for d in frontier:
+            try:
+                below += sorted(p for p in d.iterdir() if p.is_dir())[:200]
+            except OSError:
+                continue
+        found += [str(d) for d in below if (d / "config.yaml").is_file()]
+        frontier = below
+    return difflib.get_close_matches(str(path), found, n=most, cutoff=0.0)
+
+
+def check_start(cfg: config.Config, start_missing: bool = False) -> None:
     """What a directory allows before anything is read or written: a new run needs a directory that
-    holds no run; `resume=true` needs checkpoints (or a new, empty directory, where the run simply
-    starts); a run stopped before its first checkpoint is started again by either."""
+    holds no run; `resume=true` needs checkpoints (or an empty directory, where the run simply starts;
+    a directory that does not exist is refused, a mistyped one, unless `start_missing`); a run stopped
+    before its first checkpoint is started again by either."""
     where = RunDir(cfg.run_dir)
+    if cfg.run.resume and not where.path.exists() and not start_missing:
+        near = nearest_runs(where.path)
+        hint = f"; run directories near it: {', '.join(near)}" if near else ""
+        raise UsageError(f"resume=true but {cfg.run_dir} does not exist, so there is nothing to resume{hint}")
     if where.path.exists() and not where.path.is_dir():
         raise UsageError(f"run_dir={cfg.run_dir} is a file, not a directory; choose a directory for the run")
     cli.writable(cfg.run_dir, "run_dir", directory=True)  # before the compilation, not at the first save

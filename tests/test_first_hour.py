@@ -96,9 +96,24 @@ def test_resume_without_checkpoints_refuses_a_used_directory(tmp_path, tiny_omni
     assert train.main([*tiny_omni_overrides, "resume=true", f"run_dir={used}"]) == 2
     _one_line_error(capsys, "holds no checkpoint to resume from")
     assert not (used / "checkpoints").exists() and not (used / "config.yaml").exists()
-    # a new, empty directory is where a first run of a resumable job starts
+    # an empty directory is where a first run of a resumable job starts
+    (tmp_path / "new").mkdir()
     fresh = config.load([*tiny_omni_overrides, "resume=true", f"run_dir={tmp_path / 'new'}"])
     runs.check_start(fresh)
+
+
+def test_resume_where_no_directory_is_names_the_runs_near_it(tmp_path, tiny_omni_overrides, capsys):
+    """A mistyped run directory with resume=true (it used to train a fresh run there without a word):
+    one line naming the run directories near it; a table's cells (`start_missing`) start there."""
+    for name in ("10-30-00", "10-45-12"):
+        (tmp_path / "2026-12-21" / name).mkdir(parents=True)
+        (tmp_path / "2026-12-21" / name / "config.yaml").write_text("seed: 0\n")
+    typo = tmp_path / "2026-12-21" / "10-30-01"
+    assert train.main([*tiny_omni_overrides, "resume=true", f"run_dir={typo}"]) == 2
+    err = _one_line_error(capsys, f"resume=true but {typo} does not exist, so there is nothing to resume")
+    assert f"near it: {tmp_path / '2026-12-21' / '10-30-00'}, " in err, err
+    assert not typo.exists()
+    runs.check_start(config.load([*tiny_omni_overrides, "resume=true", f"run_dir={typo}"]), start_missing=True)
 
 
 # 2. what the README's first commands promise is installed by them --------------------------------
