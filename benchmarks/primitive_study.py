@@ -4,7 +4,7 @@ under each declared fix of PPO's exploration, each policy evaluated and traced.
     python benchmarks/primitive_study.py [--variants base,bound,state_std,explore] [--steps 300000]
         [--runs runs/primitive_study] [--out DIR] [--name primitive_study_cpu]
 
-A variant is a set of `algo.*` keys on the primitives table's CPU settings (`configs/table/
+A variant is a set of `algo.*` keys on the primitives table's CPU settings (`mjxrl/paper_tables/
 primitives.yaml`, the `no_payload` row) with `env.primitives` the four 25 cm moves. Each trains into
 `RUNS/<variant>` with `resume=true`, so a second call continues or skips what is done. Per variant the
 JSON holds the final evaluation (64 episodes, start offsets as trained), the training time, and the

@@ -19,7 +19,6 @@ from mjxrl import cli
 from mjxrl.cli import UsageError, build
 from mjxrl.registry import ALGOS, ENVS, Registry, UnknownName
 
-CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 GROUPS: dict[str, Registry] = {"env": ENVS, "algo": ALGOS}
 DEFAULTS = {"env": "panda", "algo": "sac"}
 # hydra's names of the run directory, read as `run_dir` for one release with a note on stderr

@@ -1,6 +1,6 @@
 """Reproduce a paper's table: `python -m mjxrl.reproduce table=safety [scale=gpu|cpu|smoke] [time_limit=S]`.
 
-A table is declared in `configs/table/<name>.yaml` (`mjxrl.reproduction` says how): every env x algo
+A table is declared in `mjxrl/paper_tables/<name>.yaml` (`mjxrl.reproduction` says how): every env x algo
 x row x seed is a cell with its own run directory, `runs/<table>/<scale>/<env>/<algo>/<row>/seed<k>`;
 cells that share array shapes train as one compiled program; each trained cell is evaluated by its
 env's protocol, and `<out>/<table>[_<scale>].json`, `.md` and `_curves.png` are rewritten as cells end.

@@ -1,6 +1,6 @@
 """A paper's table reproduced: the library of `python -m mjxrl.reproduce table=NAME [scale=...] [time_limit=S]`.
 
-A table is declared in `configs/table/<name>.yaml`: its envs, algorithms, seeds, rows (named sets of
+A table is declared in `mjxrl/paper_tables/<name>.yaml`: its envs, algorithms, seeds, rows (named sets of
 overrides, e.g. the paper's settings and ours), the training budgets and evaluation sizes per scale
 (a scale may narrow the envs, algorithms and seeds) and the paper whose figures stand beside ours.
 Every env x algo x row x seed is a cell with its own run directory,
@@ -31,7 +31,7 @@ from mjxrl import cli, config, curves, distributed, driver, evaluation, papers, 
 from mjxrl.cli import UsageError
 from mjxrl.progress import Progress
 
-TABLES = config.CONFIG_DIR / "table"
+TABLES = Path(__file__).resolve().parent / "paper_tables"  # package data: a wheel ships them
 SCALES = ("gpu", "cpu", "smoke")
 
 
@@ -78,7 +78,7 @@ SHOWN = ("rho_find", "rho_collide", "rho_joint", "rho_cartesian", "success_rate"
 
 @dataclasses.dataclass(frozen=True)
 class ReproduceArgs:
-    table: str = cli.required("NAME")  # a table of configs/table/ (safety, smoothness, primitives) or a .yaml file
+    table: str = cli.required("NAME")  # a table of mjxrl/paper_tables/ (safety, smoothness, primitives) or a .yaml file
     scale: str = "gpu"  # gpu | cpu | smoke: the budgets and sizes of the table's scale
     time_limit: float | None = None  # seconds; stop after saving at a chunk boundary (run again to go on)
     rows: tuple[str, ...] = ()  # only these rows of the table (comma-separated; none: every row)
@@ -105,7 +105,7 @@ class Cell:
 
 
 def load_table(name: str) -> dict:
-    """The table `configs/table/<name>.yaml`, or the table file `name` (a path ending in .yaml)."""
+    """The table `mjxrl/paper_tables/<name>.yaml`, or the table file `name` (a path ending in .yaml)."""
     path = Path(name) if name.endswith((".yaml", ".yml")) else TABLES / f"{name}.yaml"
     if not path.is_file():
         known = ", ".join(sorted(p.stem for p in TABLES.glob("*.yaml")))

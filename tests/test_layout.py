@@ -123,3 +123,57 @@ def test_importing_every_module_starts_no_jax_backend():
 def test_the_numpy_runtime_imports_without_jax():
     code = "import sys\nsys.modules['jax'] = None\nimport mjxrl, mjxrl.numpy_policy\nprint('ok')\n"
     assert _run(code).strip() == "ok"
+
+
+def test_a_wheel_installs_whole_and_reproduces_outside_the_checkout(tmp_path):
+    """`pip wheel .` then the wheel alone on the path (not the checkout), from a folder outside it: the
+    paper tables, scenes, maps and shipped policies are package data, so `reproduce` plans a table (it
+    once answered `unknown table 'safety'; tables: `) and the scenes and bundles load."""
+    build = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            str(ROOT),
+            "--no-deps",
+            "--no-build-isolation",
+            "-q",
+            "-w",
+            str(tmp_path),
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert build.returncode == 0, build.stderr[-2000:]
+    (wheel,) = tmp_path.glob("mjxrl-*.whl")
+    site = tmp_path / "site"
+    install = [
+        sys.executable,
+        "-m",
+        "pip",
+        "install",
+        "-q",
+        "--no-deps",
+        "--no-compile",
+        "--target",
+        str(site),
+        str(wheel),
+    ]
+    assert subprocess.run(install, capture_output=True, text=True).returncode == 0
+    away = tmp_path / "elsewhere"
+    away.mkdir()
+    env = {**os.environ, "PYTHONPATH": str(site), "MJXRL_CACHE_DIR": "none"}
+    check = (
+        "import mjxrl, envs.panda.scene as s, mjxrl.primitives as q; "
+        f"assert mjxrl.__file__.startswith({str(site)!r}), mjxrl.__file__; "
+        "s.load('poles'); q.load('no_payload'); print('ok')"
+    )
+    out = subprocess.run([sys.executable, "-c", check], cwd=away, env=env, capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-2000:]
+    words = ["table=safety", "scale=smoke", "plan=true", f"runs={away / 'runs'}", f"out={away / 'out'}"]
+    out = subprocess.run(
+        [sys.executable, "-m", "mjxrl.reproduce", *words], cwd=away, env=env, capture_output=True, text=True
+    )
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "table safety (smoke): 8 cells in 2 program(s)" in out.stdout + out.stderr, out.stdout[-2000:]

@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from envs.panda.reach import PandaReach
-from mjxrl import config, program, train
+from mjxrl import config, program, reproduction, train
 from tests.conftest import TINY_PANDA
 
 VOLATILE = {"wall_time", "steps_per_second"}
@@ -304,7 +304,7 @@ def test_a_table_file_entry_of_the_wrong_type_is_one_line_naming_it(tmp_path, wh
     """The shipped safety table with one entry of the wrong type: one line naming the entry, exit 2."""
     from mjxrl import reproduce
 
-    table = yaml.safe_load((config.CONFIG_DIR / "table" / "safety.yaml").read_text())
+    table = yaml.safe_load((reproduction.TABLES / "safety.yaml").read_text())
     node = table
     for key in where[:-1]:
         node = node[key]

@@ -1,4 +1,4 @@
-# An experiment beside the primitives table (configs/table/primitives.yaml), its no_payload row with
+# An experiment beside the primitives table (mjxrl/paper_tables/primitives.yaml), its no_payload row with
 # the policy's exploration mended. At 32 M steps the two failing 25 cm primitives are a bang-bang limit
 # cycle whose means lie at 1.5-2.0 (past the env's clip at 1, where every sample acts alike and the
 # surrogate has no gradient), and one shared noise vector (std 0.03) has shrunk for all eight

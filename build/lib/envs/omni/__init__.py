@@ -1,0 +1,1 @@
+"""The omni base's tasks: its eight movement primitives."""

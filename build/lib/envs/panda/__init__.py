@@ -1,0 +1,1 @@
+"""The Franka Emika Panda arm's tasks: reach, with obstacle scenes."""

@@ -1,0 +1,48 @@
+seed: 1
+eval_seed: 1000003
+eval_episodes: 1024
+network: default
+checkpoint_every: 5
+keep_checkpoints: 2
+seeds: 1
+resume: true
+devices: '1'
+env:
+  name: omni_primitive
+  primitives: all
+  ctrl_dt: 1.0
+  max_steps: 10
+  sim_dt: 0.01
+  reward_c: 0.25
+  precision_c: 0.03
+  success_distance: 0.02
+  success_angle: 2.0
+  start_noise: 0.02
+  payload_mass: 0.0
+  payload_x: 0.1
+  payload_y: 0.05
+  traction_mu: 0.6
+  payload_max: 0.0
+  payload_reach: 0.12
+algo:
+  name: ppo
+  total_steps: 32000000
+  num_envs: 2048
+  unroll_length: 10
+  update_epochs: 4
+  num_minibatches: 8
+  learning_rate: 0.0003
+  desired_kl: 0.01
+  discount: 0.97
+  gae_lambda: 0.95
+  clip_epsilon: 0.2
+  clip_value: true
+  value_coef: 0.5
+  entropy_coef: 0.0
+  max_grad_norm: 0.5
+  normalize_advantages: true
+  normalize_observations: true
+  reward_scale: 1.0
+  init_log_std: -0.5
+  num_chunks: 40
+run_dir: runs/primitives/gpu/omni_primitive/ppo/no_payload/seed1

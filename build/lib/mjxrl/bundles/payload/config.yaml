@@ -1,0 +1,45 @@
+seed: 0
+eval_seed: 1000003
+eval_episodes: 64
+network: default
+checkpoint_every: 1
+keep_checkpoints: 2
+seeds: 1
+resume: false
+devices: '1'
+env:
+  name: omni_primitive
+  primitives: all
+  ctrl_dt: 1.0
+  max_steps: 10
+  sim_dt: 0.01
+  reward_c: 0.25
+  precision_c: 0.03
+  success_distance: 0.02
+  success_angle: 2.0
+  start_noise: 0.02
+  payload_mass: 4.0
+  payload_x: 0.1
+  payload_y: 0.05
+  traction_mu: 0.6
+algo:
+  name: ppo
+  total_steps: 300000
+  num_envs: 128
+  unroll_length: 10
+  update_epochs: 8
+  num_minibatches: 4
+  learning_rate: 0.0003
+  discount: 0.97
+  gae_lambda: 0.95
+  clip_epsilon: 0.2
+  clip_value: true
+  value_coef: 0.5
+  entropy_coef: 0.0
+  max_grad_norm: 0.5
+  normalize_advantages: true
+  normalize_observations: true
+  reward_scale: 1.0
+  init_log_std: -0.5
+  num_chunks: 10
+run_dir: /work/main/benchmarks/results/omni_runs/payload

@@ -1,0 +1,561 @@
+"""A paper's table reproduced: the library of `python -m mjxrl.reproduce table=NAME [scale=...] [time_limit=S]`.
+
+A table is declared in `mjxrl/paper_tables/<name>.yaml`: its envs, algorithms, seeds, rows (named sets of
+overrides, e.g. the paper's settings and ours), the training budgets and evaluation sizes per scale
+(a scale may narrow the envs, algorithms and seeds) and the paper whose figures stand beside ours.
+Every env x algo x row x seed is a cell with its own run directory,
+`runs/<table>/<scale>/<env>/<algo>/<row>/seed<k>`; cells that share array shapes train as one
+compiled program (`mjxrl.program`, trained by `mjxrl.driver`). A trained cell is evaluated by its env's protocol
+(`mjxrl.evaluation`, its `evaluation.json` in the cell's directory), and after every
+evaluated cell `<out>/<table>[_<scale>].json` and `.md` are rewritten (the gpu scale's files carry no
+suffix), with a learning-curve figure `<table>[_<scale>]_curves.png` (mean and band over seeds).
+
+`rows=A,B` trains and reports only those rows (their cells keep their run directories, so a table
+can be run a row at a time). `time_limit=S` stops at the first chunk boundary after S seconds, every
+running cell saved; the same command again continues every cell from its checkpoints and skips the
+cells already evaluated.
+"""
+
+import dataclasses
+import json
+import shutil
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+import yaml
+from rich.console import Console
+
+from mjxrl import cli, config, curves, distributed, driver, evaluation, papers, program, report, runs, runtime
+from mjxrl.cli import UsageError
+from mjxrl.progress import Progress
+
+TABLES = Path(__file__).resolve().parent / "paper_tables"  # package data: a wheel ships them
+SCALES = ("gpu", "cpu", "smoke")
+
+
+def _paper(paper: str | None, cell: "Cell") -> dict:
+    """The paper's figures of a cell's (env, algo, row), by the table's `paper`."""
+    if paper == "safety":  # thesis Tables 5.4 / 5.5, by scene and algorithm
+        figures = papers.THESIS_SAFETY.get(cell.env, {}).get(cell.algo)
+        return dict(zip(("rho_find", "rho_collide"), figures, strict=True)) if figures else {}
+    if paper == "smoothness":  # thesis Tables 5.1-5.3, by max_speed, algorithm and reward
+        env = cell.cfg.env
+        figures = papers.THESIS_SMOOTHNESS.get(env.max_speed, {}).get((cell.algo, env.reward))
+        return dict(zip(("rho_joint", "rho_cartesian", "rho_find"), figures, strict=True)) if figures else {}
+    if paper == "primitives":  # the navigation paper's Table 1: means over its eight primitives
+        rows = papers.NAVIGATION_TABLE1.values()
+        return {
+            "dist_err_cm": float(np.mean([r[0] for r in rows])),
+            "angle_err_deg": float(np.mean([r[1] for r in rows])),
+            "worst_dist_err_cm": max(r[0] for r in rows),
+            "success_rate": sum(r[2] for r in rows) / sum(r[3] for r in rows),
+        }
+    return {}
+
+
+SUMMARY = (
+    "rho_find",
+    "rho_collide",
+    "rho_joint",
+    "rho_cartesian",
+    "collide_episodes",
+    "configs_found",
+    "mean_jd_success",
+    "mean_cd_success",
+    "success_rate",  # the primitives' protocol: means over the primitives, and the worst of them
+    "dist_err_cm",
+    "angle_err_deg",
+    "worst_dist_err_cm",
+    "worst_angle_err_deg",
+    "worst_success_rate",
+    "payload_grid_worst_success_rate",  # a payload-conditioned policy's worst primitive over the payload grid
+)
+# the markdown's columns, where measured
+SHOWN = ("rho_find", "rho_collide", "rho_joint", "rho_cartesian", "success_rate", "dist_err_cm", "angle_err_deg")
+
+
+@dataclasses.dataclass(frozen=True)
+class ReproduceArgs:
+    table: str = cli.required("NAME")  # a table of mjxrl/paper_tables/ (safety, smoothness, primitives) or a .yaml file
+    scale: str = "gpu"  # gpu | cpu | smoke: the budgets and sizes of the table's scale
+    time_limit: float | None = None  # seconds; stop after saving at a chunk boundary (run again to go on)
+    rows: tuple[str, ...] = ()  # only these rows of the table (comma-separated; none: every row)
+    runs: Path = Path("runs")  # root of the cells' run directories
+    out: Path = Path("outputs/tables")  # the table's JSON, markdown and figure (benchmarks/results: the shipped)
+    overwrite: bool = False  # replace a table JSON in `out` that is not this table's own (a continuation is)
+    plan: bool = False  # print the table's programs, env steps and predicted times, and run nothing
+    devices: str = "1"  # each program over a mesh of devices: "all" (every process' too) or a count
+
+    def __post_init__(self):
+        if self.scale not in SCALES:
+            raise ValueError(f"scale must be one of {', '.join(SCALES)}, got {self.scale!r}")
+        if self.time_limit is not None and self.time_limit <= 0:
+            raise ValueError(f"time_limit must be > 0 seconds, got {self.time_limit}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Cell:
+    env: str
+    algo: str
+    row: str
+    seed: int
+    cfg: config.Config
+
+
+def load_table(name: str) -> dict:
+    """The table `mjxrl/paper_tables/<name>.yaml`, or the table file `name` (a path ending in .yaml)."""
+    path = Path(name) if name.endswith((".yaml", ".yml")) else TABLES / f"{name}.yaml"
+    if not path.is_file():
+        known = ", ".join(sorted(p.stem for p in TABLES.glob("*.yaml")))
+        raise UsageError(f"unknown table {name!r}; tables: {known}")
+    try:
+        table = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise UsageError(f"{path} is not valid YAML ({str(e).splitlines()[0]})") from None
+    if not isinstance(table, dict):
+        raise UsageError(f"{path}: a table is a mapping of envs, algos, seeds, rows and scales")
+    for key in ("envs", "algos", "seeds", "rows", "scales"):
+        if key not in table:
+            raise UsageError(f"{path}: the table needs a '{key}' entry")
+    _check_table(table, path)
+    return table
+
+
+def _words(value) -> bool:
+    return isinstance(value, list) and all(isinstance(w, str) for w in value)
+
+
+def _check_table(table: dict, path: Path) -> None:
+    """Each entry of a table file of the type `cells` reads, or one line naming the entry."""
+
+    def need(ok: bool, where: str, what: str, value) -> None:
+        if not ok:
+            raise UsageError(f"{path}: {where} must be {what}, got {value!r}")
+
+    def names(value, where):
+        need(_words(value) and bool(value), where, "a list of names, [a, b, ...]", value)
+
+    def seeds(value, where):
+        ok = (
+            isinstance(value, list)
+            and bool(value)
+            and all(isinstance(x, int) and not isinstance(x, bool) for x in value)
+        )
+        need(ok, where, "a list of integer seeds, [0, 1, ...]", value)
+
+    names(table["envs"], "envs")
+    names(table["algos"], "algos")
+    seeds(table["seeds"], "seeds")
+    rows = table["rows"]
+    need(isinstance(rows, dict) and bool(rows), "rows", "a mapping of row names to lists of key=value words", rows)
+    for row, words in rows.items():
+        need(words is None or _words(words), f"rows.{row}", "a list of key=value words", words)
+    need(
+        isinstance(table["scales"], dict) and bool(table["scales"]),
+        "scales",
+        "a mapping of scale names",
+        table["scales"],
+    )
+    for name, scale in table["scales"].items():
+        need(isinstance(scale, dict), f"scales.{name}", "a mapping (train, evaluate, envs, ...)", scale)
+        for key in ("envs", "algos"):
+            if key in scale:
+                names(scale[key], f"scales.{name}.{key}")
+        if "seeds" in scale:
+            seeds(scale["seeds"], f"scales.{name}.seeds")
+        if "train" in scale:
+            need(_words(scale["train"]), f"scales.{name}.train", "a list of key=value words", scale["train"])
+        if "rows" in scale:
+            ok = _words(scale["rows"]) or isinstance(scale["rows"], dict)
+            need(ok, f"scales.{name}.rows", "a list of the table's row names, or a mapping of rows", scale["rows"])
+        if "evaluate" in scale:
+            need(
+                isinstance(scale["evaluate"], dict),
+                f"scales.{name}.evaluate",
+                "a mapping of evaluate keys",
+                scale["evaluate"],
+            )
+        per_algo = scale.get("algo_train", {})
+        ok = isinstance(per_algo, dict) and all(_words(v) for v in per_algo.values())
+        need(ok, f"scales.{name}.algo_train", "a mapping of algorithms to lists of key=value words", per_algo)
+
+
+def cells(table: dict, name: str, scale: str, root: Path, only: tuple[str, ...] = (), devices: str = "1") -> list[Cell]:
+    """Every cell of the table at `scale` (of the rows `only`, when given), each config loaded and
+    checked (nothing runs before all are)."""
+    if scale not in table["scales"]:
+        raise UsageError(f"table {name} has no scale {scale!r}; it has: {', '.join(table['scales'])}")
+    s = table["scales"][scale]
+    envs, algos, seeds = s.get("envs", table["envs"]), s.get("algos", table["algos"]), s.get("seeds", table["seeds"])
+    rows = s.get("rows", table["rows"])
+    if isinstance(rows, list):  # a scale that names some of the table's rows
+        missing = [r for r in rows if r not in table["rows"]]
+        if missing:
+            known = ", ".join(table["rows"])
+            raise UsageError(f"table {name}, scale {scale}: no row {missing[0]!r}; its rows: {known}")
+        rows = {r: table["rows"][r] for r in rows}
+    unknown = [r for r in only if r not in rows]
+    if unknown:
+        raise UsageError(f"table {name} ({scale}) has no row {unknown[0]!r}; its rows: {', '.join(rows)}")
+    rows = {r: v for r, v in rows.items() if not only or r in only}
+    out = []
+    for env in envs:
+        for algo in algos:
+            for row in rows:
+                for seed in seeds:
+                    run_dir = Path(root) / name / scale / env / algo / row / f"seed{seed}"
+                    per_algo = s.get("algo_train", {}).get(algo, [])
+                    overrides = [f"env={env}", f"algo={algo}", "preset=thesis", *s.get("train", []), *per_algo]
+                    overrides += rows[row] or []
+                    overrides += [f"seed={seed}", "resume=true", f"run_dir={run_dir}", f"devices={devices}"]
+                    try:
+                        cfg = config.load(overrides)
+                    except UsageError as e:
+                        raise UsageError(f"table {name}, cell {env}/{algo}/{row}/seed{seed}: {e}") from None
+                    out.append(Cell(env, algo, row, seed, cfg))
+    return out
+
+
+def _peak_memory() -> int | None:
+    stats = jax.devices()[0].memory_stats() or {}
+    return stats.get("peak_bytes_in_use")
+
+
+def _finished(cell: Cell, learner) -> bool:
+    """Whether the cell trained to its program's last step or met its `stop_success` (its `train_eval.json` says so)."""
+    path = runs.RunDir(cell.cfg.run_dir).train_eval
+    if not path.is_file():
+        return False
+    result = json.loads(path.read_text())
+    return result.get("env_steps") == learner.total_steps or bool(result.get("stopped_early"))
+
+
+REACHED = 0.99  # the training success whose first chunk a table reports (env steps, the program's wall time)
+
+
+def _reached(run_dir: Path, level: float = REACHED) -> tuple[int, float] | None:
+    """(env steps, wall seconds) at the end of the first chunk of `run_dir`'s metrics.csv whose training
+    success was at least `level`; None where none was (or no metrics are there)."""
+    if not runs.RunDir(run_dir).metrics.is_file():
+        return None
+    m = curves.read_metrics(Path(run_dir))
+    if "success_rate" not in m or not len(m["success_rate"]):
+        return None
+    hit = np.flatnonzero(np.nan_to_num(m["success_rate"], nan=0.0) >= level)
+    return (int(m["env_steps"][hit[0]]), float(m["wall_time"][hit[0]])) if hit.size else None
+
+
+def _aggregate(rows: list[dict], paper: str | None, todo: list[Cell]) -> list[dict]:
+    """Mean and standard deviation over seeds of each (env, algo, row), with the paper's figures, and
+    the env steps and wall seconds to the first chunk of training success REACHED (means over the seeds
+    that reached it; `reached` counts them)."""
+    out: dict[tuple, list] = {}
+    for r, cell in zip(rows, todo, strict=True):
+        if r.get("evaluation") is not None:
+            out.setdefault((r["env"], r["algo"], r["row"]), []).append((r, cell))
+    table = []
+    for (env, algo, row), group in out.items():
+        entry = {"env": env, "algo": algo, "row": row, "seeds": len(group)}
+        for k in SUMMARY:
+            values = [v for g, _ in group if (v := g["evaluation"].get(k)) is not None]
+            if values:
+                entry[k], entry[f"{k}_std"] = float(np.mean(values)), float(np.std(values))
+        entry["diverged"] = sum(g["status"] == "diverged" for g, _ in group)
+        hits = [h for g, _ in group if (h := _reached(Path(g["run_dir"]))) is not None]
+        entry["reached"] = len(hits)
+        if hits:
+            entry["steps_to_reached"] = float(np.mean([h[0] for h in hits]))
+            entry["seconds_to_reached"] = float(np.mean([h[1] for h in hits]))
+        entry.update({f"paper_{k}": v for k, v in _paper(paper, group[0][1]).items()})
+        table.append(entry)
+    return table
+
+
+def _markdown(record: dict) -> str:
+    rows = record["rows"]
+    shown = [k for k in SHOWN if any(k in r or f"paper_{k}" in r for r in rows)] or ["rho_find"]
+    lines = [
+        f"# {record['table']} ({record['scale']} scale, {record['device']['device_kind']}, {record['date'][:10]})",
+        "",
+        "Ours: mean ± standard deviation over seeds; paper: its figure for the same cell.",
+        "",
+        f"Training success {REACHED:g}: the env steps and the program's wall time (setup and compilation "
+        "included) at the end of the first chunk whose training episodes succeeded that often, means over "
+        "the seeds that got there (how many); a figure no paper publishes.",
+        "",
+        "| env | algo | row | seeds | "
+        + " | ".join(f"{k} | paper" for k in shown)
+        + f" | training success {REACHED:g} at |",
+        "| --- | --- | --- | --- | " + " | ".join("--- | ---" for _ in shown) + " | --- |",
+    ]
+    for r in rows:
+        mark = f" ({r['diverged']} diverged)" if r["diverged"] else ""
+        cells = []
+        for k in shown:
+            cells.append(f"{r[k]:.3f} ± {r[k + '_std']:.3f}" if k in r else "-")
+            cells.append(f"{r['paper_' + k]:.3f}" if f"paper_{k}" in r else "-")
+        if r.get("reached"):
+            at = f"{r['steps_to_reached'] / 1e3:,.0f}k steps, {r['seconds_to_reached']:,.0f} s"
+            cells.append(at + (f" ({r['reached']} of {r['seeds']})" if r["reached"] < r["seeds"] else ""))
+        else:
+            cells.append("not reached")
+        lines.append(f"| {r['env']} | {r['algo']} | {r['row']} | {r['seeds']}{mark} | " + " | ".join(cells) + " |")
+    pending = [c for c in record["cells"] if c.get("evaluation") is None]
+    if pending:
+        lines += ["", f"{len(pending)} of {len(record['cells'])} cells not yet evaluated (run the command again)."]
+    return "\n".join(lines) + "\n"
+
+
+def _curves(record: dict, path: Path) -> None:
+    """Success against env steps per env, a line per (algo, row): mean and band over seeds."""
+    groups: dict[str, dict[str, list[Path]]] = {}
+    for c in record["cells"]:
+        if runs.RunDir(c["run_dir"]).metrics.is_file():
+            groups.setdefault(c["env"], {}).setdefault(f"{c['algo']} {c['row']}", []).append(Path(c["run_dir"]))
+    if groups:
+        curves.seed_bands(groups, path, "success_rate")
+
+
+KEPT = "the cells trained so far are kept; the same command goes on from them"  # an interrupt in the protocol
+
+
+def _evaluate(cells: list[Cell], rows: list[dict], planners: tuple, settings: dict, plans: Path) -> None:
+    """Evaluate `cells` (those of one program: one compiled call for all, `evaluation.evaluate_runs`),
+    the planners' paths kept in `plans` for every other cell and a continued table. Over several
+    processes each evaluates every P-th cell on its own devices and writes their files; once all
+    have, every process reads every cell's evaluation back."""
+    e_args = evaluation.EvaluateArgs(run=Path("."), planners=planners, **settings)
+    mine = cells[jax.process_index() :: jax.process_count()]
+    results = []
+    if mine:
+        lanes = f"{len(mine)} cells as lanes of one call" if len(mine) > 1 else "the cell"
+        distributed.console().print(f"evaluating {lanes} by the protocol ...", highlight=False)
+        progress = Progress()
+        try:
+            run_dirs = [c.cfg.run_dir for c in mine]
+            results = cli.interruptible(evaluation.evaluate_runs, run_dirs, e_args, progress=progress, plans=plans)
+        finally:
+            progress.close()
+    for cell, result in zip(mine, results, strict=True):
+        report.write_evaluation(cell.cfg.run_dir, result)
+    distributed.barrier(f"mjxrl: cells evaluated from {cells[0].cfg.run_dir}")
+    for cell, row in zip(cells, rows, strict=True):
+        row["evaluation"] = _brief(json.loads(runs.RunDir(cell.cfg.run_dir).evaluation.read_text()))
+        if row["status"] != "diverged":
+            row["status"] = "evaluated"
+
+
+def _previous(path: Path) -> dict | None:
+    """The table's earlier record at `path`, where it was measured on this process' device."""
+    try:
+        record = json.loads(path.read_text())
+        return record if record["device"]["device_kind"] == jax.devices()[0].device_kind else None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _seconds(record: dict | None, cells: list[str]) -> dict | None:
+    """The phases' seconds of the program of exactly these cells in an earlier record of this table."""
+    for g in (record or {}).get("groups", []):
+        if sorted(g.get("cells", [])) == sorted(cells) and not g.get("stopped"):
+            phases = ("setup", "compile", "train", "evaluation", "protocol")  # protocol: the table's evaluation
+            return {k: g[f"{k}_seconds"] for k in phases if g.get(f"{k}_seconds") is not None}
+    return None
+
+
+def plan_lines(todo: list[Cell], built: list, previous: dict | None) -> list[str]:
+    """What the programs `built` (`driver.build` of `todo`'s configs) run: each one's cells, lanes,
+    traced values and env steps, and the time of each phase measured by the last run of the same
+    program on this card (where there is one)."""
+    lines = [f"{len(todo)} cells in {len(built)} program(s):"]
+    for n, (index, p) in enumerate(built):
+        cells = [todo[i] for i in index]
+        first = p.cfgs[0]
+        rows = ", ".join(dict.fromkeys(c.row for c in cells))
+        envs = ", ".join(dict.fromkeys(c.env for c in cells))
+        lines.append(
+            f"  [{n + 1}] {first.algo_name} on {envs}, rows {rows}: {len(p)} cells x "
+            f"{p.seeds} seed(s) = {p.lanes} lanes, {p.lanes * p.learner.total_steps:,} env steps; "
+            f"traced: {', '.join(p.varying) or 'none'}"
+        )
+        seconds = _seconds(previous, [str(c.cfg.run_dir) for c in cells])
+        if seconds:
+            phases = ", ".join(f"{k} {v:.0f} s" for k, v in seconds.items())
+            lines.append(f"      last run on this card: {phases} ({sum(seconds.values()):.0f} s)")
+        else:
+            lines.append("      no earlier run of this program on this card")
+    return lines
+
+
+def _check_output(path: Path, root: Path, overwrite: bool, table: str) -> None:
+    """The table's files (`path`, the JSON, and the `.md` and `_curves.png` beside it) are replaced only
+    when the JSON is this table's own (it names the table, and every cell it lists lies under this
+    table's and scale's run root, and holds its run unless still pending: a continuation, or another row
+    of the same table) or with `overwrite=true`; a `.md` or figure of that name without the table's JSON
+    is a user's."""
+    if overwrite:
+        return
+    beside = [path.with_suffix(".md"), path.with_name(f"{path.stem}_curves.png")]
+    if not path.is_file():
+        held = [str(p) for p in beside if p.exists()]
+        if held:
+            raise UsageError(
+                f"{', '.join(held)} exist(s) without the table's {path.name}; "
+                "pass overwrite=true to replace, or out=DIR"
+            )
+        return
+    try:
+        record = json.loads(path.read_text())
+        listed = (
+            [(Path(c["run_dir"]), c.get("status") != "pending") for c in record["cells"]]
+            if record.get("table") == table
+            else None
+        )
+    except (ValueError, TypeError, KeyError, AttributeError):
+        listed = None
+    if listed is None or not all(d.is_relative_to(root) and (d.is_dir() or not ran) for d, ran in listed):
+        held = ", ".join(str(p) for p in [path, *beside] if p.exists())
+        raise UsageError(f"{held} exist(s) and are not this table's own; pass overwrite=true to replace, or out=DIR")
+
+
+def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
+    """Train, evaluate and tabulate every cell of the table `args.table` at `args.scale` (see the
+    module's docstring); the table's record, also written to `<out>/<name>.json` and `.md`."""
+    console = console or distributed.console()
+    table = load_table(args.table)
+    table_name = table.get("name", Path(args.table).stem)
+    todo = cells(table, table_name, args.scale, args.runs, args.rows, args.devices)
+    scale = table["scales"][args.scale]
+    settings = scale.get("evaluate", {})
+    try:
+        evaluation.EvaluateArgs(run=Path("."), planners=(), **settings)
+    except (TypeError, ValueError) as e:
+        raise UsageError(f"table {table_name}, scale {args.scale}: evaluate: {e}") from None
+    planners = tuple(table.get("planners", ()))
+    name = table_name if args.scale == "gpu" else f"{table_name}_{args.scale}"
+    out = Path(args.out)
+    previous = _previous(out / f"{name}.json")
+    built = cli.interruptible(driver.build, [c.cfg for c in todo])  # every program's env and learner, once
+    if args.plan:
+        print(f"table {table_name} ({args.scale}): " + "\n".join(plan_lines(todo, built, previous)))
+        return {"table": table_name, "scale": args.scale, "planned": True}
+    _check_output(out / f"{name}.json", Path(args.runs) / table_name / args.scale, args.overwrite, table_name)
+    distributed.barrier("mjxrl: the table's output checked")  # before process 0 writes it
+    writer = distributed.primary()  # over several processes, process 0 writes the table's files
+    if writer:
+        out.mkdir(parents=True, exist_ok=True)
+    record = {
+        "table": table_name,
+        "scale": args.scale,
+        **runtime.provenance(),
+        "evaluate": settings,
+        "groups": (previous or {}).get("groups", []),  # each program's phases, the latest run of each
+        "cells": [],
+        "rows": [],
+    }
+    paper = table.get("paper")
+    rows = [
+        {"env": c.env, "algo": c.algo, "row": c.row, "seed": c.seed, "run_dir": str(c.cfg.run_dir), "status": "pending"}
+        for c in todo
+    ]
+    learner_of = {i: p.learner for index, p in built for i in index}
+    finished = [_finished(c, learner_of[i]) for i, c in enumerate(todo)]
+    for r, c, done in zip(rows, todo, finished, strict=True):
+        if done and runs.RunDir(c.cfg.run_dir).evaluation.is_file():
+            r["status"], r["evaluation"] = (
+                "evaluated",
+                _brief(json.loads(runs.RunDir(c.cfg.run_dir).evaluation.read_text())),
+            )
+
+    def write():
+        if not writer:
+            return
+        record["cells"], record["rows"] = rows, _aggregate(rows, paper, todo)
+        record["peak_gpu_memory_bytes"] = _peak_memory()
+        (out / f"{name}.json").write_text(json.dumps(record, indent=2) + "\n")
+        (out / f"{name}.md").write_text(_markdown(record))
+
+    write()
+    console.print(
+        f"table {table_name} ({args.scale}): " + "\n".join(plan_lines(todo, built, previous)), highlight=False
+    )
+    plans = Path(args.runs) / table_name / args.scale / "plans"
+    late = [i for i in range(len(todo)) if finished[i] and rows[i].get("evaluation") is None]
+    for index in program.plan([todo[i].cfg for i in late]) if late else []:
+        # trained by an earlier call that stopped before evaluating them
+        for k in index:
+            rows[late[k]]["status"] = "finished"
+        try:
+            _evaluate([todo[late[k]] for k in index], [rows[late[k]] for k in index], planners, settings, plans)
+        except KeyboardInterrupt:
+            raise cli.Interrupted(KEPT) from None
+        write()
+    train = [i for i in range(len(todo)) if not finished[i]]
+    for i in train:  # a cell stopped before its first checkpoint has nothing to continue from
+        where = runs.RunDir(todo[i].cfg.run_dir)
+        if writer and where.path.is_dir() and not runs.checkpoint_steps(where.checkpoints):
+            shutil.rmtree(where.path)
+    distributed.barrier("mjxrl: cells without a checkpoint cleared")
+    tick = [time.perf_counter()]
+
+    def after(index: list[int], outcomes: list[dict]) -> None:
+        cells_of = [train[i] for i in index]
+        mine = sorted(rows[i]["run_dir"] for i in cells_of)
+        record["groups"] = [g for g in record["groups"] if sorted(g.get("cells", [])) != mine]
+        record["groups"].append(
+            {
+                "cells": [rows[i]["run_dir"] for i in cells_of],
+                "stopped": any(o["status"] == "stopped" for o in outcomes),
+                **{
+                    k: outcomes[0].get(k)
+                    for k in ("setup_seconds", "compile_seconds", "train_seconds", "evaluation_seconds")
+                },
+                "seconds": round(time.perf_counter() - tick[0], 2),
+            }
+        )
+        for i, o in zip(cells_of, outcomes, strict=True):
+            rows[i]["status"] = o["status"]
+        write()
+        if all(o["status"] != "stopped" for o in outcomes):
+            tick_eval = time.perf_counter()
+            _evaluate([todo[i] for i in cells_of], [rows[i] for i in cells_of], planners, settings, plans)
+            record["groups"][-1]["protocol_seconds"] = round(time.perf_counter() - tick_eval, 2)
+            write()
+        tick[0] = time.perf_counter()
+
+    if train:
+        deadline = time.time() + args.time_limit if args.time_limit else float("inf")
+        # a program whose cells all train again is the one built above; one split by an earlier call
+        # (some of its cells finished) is built anew for the rest
+        position = {i: k for k, i in enumerate(train)}
+        programs = []
+        for index, p in built:
+            left = [position[i] for i in index if i in position]
+            if left:
+                whole = len(left) == len(index)
+                cfgs = {i: c for i, c in zip(index, p.cfgs, strict=True)}  # padded as the whole program pads them
+                programs.append((left, p if whole else program.Program([cfgs[train[k]] for k in left])))
+        try:
+            driver.train([todo[i].cfg for i in train], deadline, console, after, programs, start_missing=True)
+        except cli.Interrupted as e:
+            write()
+            raise cli.Interrupted(f"{e}; the same command continues") from None
+        except KeyboardInterrupt:  # in a program's evaluation by the protocol: its trained cells are kept
+            write()
+            raise cli.Interrupted(KEPT) from None
+    if writer:
+        _curves(record, out / f"{name}_curves.png")
+    write()
+    done = sum(r.get("evaluation") is not None for r in rows)
+    console.print(f"{done}/{len(rows)} cells evaluated -> {out / (name + '.json')}", highlight=False)
+    return record
+
+
+def _brief(result: dict) -> dict:
+    keep = {k: result[k] for k in (*SUMMARY, "env_steps", "seconds") if k in result}
+    for k in ("rho_joint", "rho_cartesian", "configs_compared"):
+        if k in result.get("smoothness", {}):
+            keep[k] = result["smoothness"][k]
+    return keep
