@@ -24,8 +24,9 @@ class Learner(NamedTuple):
     iterations: int  # training iterations of the whole run
     num_chunks: int  # the run is shown, logged and checkpointed in this many chunks
     num_envs: int  # environments stepped together (a devices=N run splits them)
-    # leading lengths of the state's leaves that are batch axes (envs, replay capacity): a mesh splits those
-    batch_sizes: tuple[int, ...]
+    # the fields of the state (a NamedTuple) whose every array leaf has the batch axis first (the envs, the
+    # replay rows): a mesh of devices splits exactly those; parameters and optimiser state are replicated
+    batch_fields: tuple[str, ...]
     # keys of the algorithm's config that may change when a run is resumed (they change no shape)
     resumable: tuple[str, ...] = ("total_steps", "num_chunks")
 
@@ -39,3 +40,9 @@ class Learner(NamedTuple):
 
     def iterations_done(self, env_steps: int) -> int:
         return int(env_steps) // self.steps_per_iteration
+
+    def batched(self, state) -> Any:
+        """`state`'s tree with a bool a leaf: whether it carries the batch axis (`batch_fields`)."""
+        return type(state)(
+            *(jax.tree.map(lambda _, f=f: f in self.batch_fields, getattr(state, f)) for f in state._fields)
+        )

@@ -178,5 +178,5 @@ def make(cfg: Any, env: Env, method: Method) -> Learner:
         iterations=iterations // chunks * chunks,  # whole chunks: one program
         num_chunks=chunks,
         num_envs=cfg.num_envs,
-        batch_sizes=(cfg.num_envs, _capacity(cfg)),
+        batch_fields=("buffer", "env_state"),  # the buffer's rows; its index and size are scalars
     )

@@ -341,5 +341,5 @@ def make(cfg: PPOConfig, env: Env, network: str = "default") -> Learner:
         iterations=total_iterations // chunks * chunks,  # whole chunks: one program
         num_chunks=chunks,
         num_envs=cfg.num_envs,
-        batch_sizes=(cfg.num_envs,),
+        batch_fields=("env_state",),
     )

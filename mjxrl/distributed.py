@@ -95,27 +95,28 @@ def make_mesh(n: int) -> Mesh:
     return Mesh(np.array(jax.devices()[:n]), ("batch",))
 
 
-def shardings(tree, mesh: Mesh, batch_sizes: set[int], lanes: int | None = None):
-    """A NamedSharding per leaf. Without `lanes`: split along axis 0 when its length is one of
-    `batch_sizes`, else replicated. With a leading axis of `lanes` lanes (seeds, cells): whole lanes per
-    device where the device count divides `lanes`, else split along axis 1 as above."""
+def shardings(tree, mesh: Mesh, batched, lanes: int | None = None):
+    """A NamedSharding per leaf; `batched`: `tree`'s structure with a bool a leaf, whether it carries a
+    batch axis (declared by its owner, never guessed from a length: a 256-wide layer beside 256 envs
+    stays whole). Without `lanes`: a batch leaf is split along axis 0, the rest replicated. With a
+    leading axis of `lanes` lanes (seeds, cells): whole lanes per device where the device count divides
+    `lanes`, else each batch leaf split along axis 1."""
     n = mesh.devices.size
     whole = NamedSharding(mesh, PartitionSpec())
     first, second = NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec(None, "batch"))
 
-    def one(leaf):
+    def one(leaf, batch: bool):
         shape = getattr(leaf, "shape", ())
         if lanes is None:
-            return first if len(shape) >= 1 and shape[0] in batch_sizes and shape[0] % n == 0 else whole
+            return first if batch and len(shape) >= 1 and shape[0] % n == 0 else whole
         if lanes % n == 0:
             return first if len(shape) >= 1 and shape[0] == lanes else whole
-        return second if len(shape) >= 2 and shape[1] in batch_sizes and shape[1] % n == 0 else whole
+        return second if batch and len(shape) >= 2 and shape[1] % n == 0 else whole
 
-    return jax.tree.map(one, tree)
+    return jax.tree.map(one, tree, batched)
 
 
 def shard_batch(tree, n: int):
     """Put a batch (leading axis) of planning problems or keys on `n` devices, split along that axis."""
     mesh = make_mesh(n)
-    lengths = {int(np.shape(x)[0]) for x in jax.tree.leaves(tree) if np.ndim(x) >= 1}
-    return put(tree, shardings(tree, mesh, lengths))
+    return put(tree, shardings(tree, mesh, jax.tree.map(lambda x: np.ndim(x) >= 1, tree)))

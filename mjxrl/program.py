@@ -170,10 +170,12 @@ class Program:
 
     # compiled pieces
 
-    def layout(self, tree):
-        """Each leaf's sharding on the mesh (whole lanes, or the batch axes of each lane)."""
+    def layout(self, tree, state: bool = True):
+        """Each leaf's sharding on the mesh: whole lanes, or each lane's batch axes as the learner declares
+        them (`Learner.batch_fields`; `state=False`: a tree of the lanes' values, none)."""
         lanes = self.lanes if self.batched else None
-        return distributed.shardings(tree, self.mesh, set(self.learner.batch_sizes), lanes)
+        batched = self.learner.batched(tree) if state else jax.tree.map(lambda _: False, tree)
+        return distributed.shardings(tree, self.mesh, batched, lanes)
 
     def place(self, tree):
         """`tree` on the mesh, or committed to this process' device."""
@@ -223,7 +225,7 @@ class Program:
         if self.mesh is None:
             return jax.jit(fn)
         layout = self.layout(state)  # one SPMD program; the state keeps its layout from chunk to chunk
-        return jax.jit(fn, in_shardings=(layout, self.layout(self.values)), out_shardings=(layout, None))
+        return jax.jit(fn, in_shardings=(layout, self.layout(self.values, False)), out_shardings=(layout, None))
 
     def train(self, state, iterations: int):
         return self._train[iterations](state, self.values)

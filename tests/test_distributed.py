@@ -92,3 +92,41 @@ def test_the_distributed_runtime_refuses_bad_settings_in_one_line(monkeypatch, v
     with pytest.raises(cli.UsageError) as e:
         runtime._initialize_distributed(jax)
     assert message in str(e.value) and "\n" not in str(e.value)
+
+
+DECLARED = textwrap.dedent(
+    """
+    import os
+    os.environ["XLA_FLAGS"] = os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2"
+    import jax, numpy as np
+    from mjxrl import config, program, runtime
+    runtime.configure()
+    # 256 envs beside the default network's 256-wide layers: a split guessed from lengths took the
+    # layers' kernels and biases for batch axes
+    words = ["env=panda", "algo=sac", "algo.num_envs=256", "algo.learning_starts=256", "algo.batch_size=32",
+             "algo.buffer_size=1024", "algo.grad_updates_per_step=1", "network=default"]
+
+    def chunk(n):
+        p = program.Program([config.load(words + [f"devices={n}"])])
+        state = p.place(p.init())
+        p.compile(state, 3)
+        return p.train(state, 3)
+
+    (one, m1), (two, m2) = chunk(1), chunk(2)
+    split = lambda x: not x.sharding.is_fully_replicated
+    assert not any(split(x) for x in jax.tree.leaves(two.learning)), "a parameter or optimiser leaf was split"
+    assert not any(split(x) for x in jax.tree.leaves(two.obs_stats))
+    assert all(split(x) for x in jax.tree.leaves(two.env_state) if x.ndim >= 1), "an env leaf was not split"
+    assert all(split(x) for x in jax.tree.leaves(two.buffer.data)), "a replay row leaf was not split"
+    for k in m1:
+        if k != "episode":
+            np.testing.assert_allclose(np.asarray(m2[k]), np.asarray(m1[k]), rtol=1e-3, atol=1e-3, err_msg=k)
+    print("declared ok")
+    """
+)
+
+
+def test_batch_axes_are_declared_so_a_layer_as_wide_as_the_envs_stays_whole():
+    out = subprocess.run([sys.executable, "-c", DECLARED], capture_output=True, text=True, cwd=ROOT, timeout=1200)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert "declared ok" in out.stdout
