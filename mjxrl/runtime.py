@@ -136,18 +136,41 @@ def _joined_within(timeout: float, count) -> threading.Event:
     return joined
 
 
+KV_METHODS = ("key_value_set", "key_value_try_get")
+
+
+def kv_client():
+    """This process' client of the coordinator's key-value store, the one private JAX API the project
+    uses (`jax._src.distributed.global_state.client`: JAX has no public one; jax 0.10 and 0.11 tested,
+    `tests/test_distributed.py`). A JAX that moved it is one line naming the version, not an
+    AttributeError in a thread."""
+    try:
+        from jax._src import distributed as jax_distributed
+
+        client = jax_distributed.global_state.client
+    except (ImportError, AttributeError):
+        client = None
+    if client is None or not all(callable(getattr(client, m, None)) for m in KV_METHODS):
+        import jax
+
+        from mjxrl.cli import UsageError
+
+        raise UsageError(
+            f"jax {jax.__version__}: no key-value store client at jax._src.distributed.global_state.client "
+            f"(with {', '.join(KV_METHODS)}); the distributed run's heartbeat needs one (jax 0.10-0.11 have it)"
+        )
+    return client
+
+
 def _watch(me: int, count: int, timeout: float) -> None:
     """A daemon thread: this process' heartbeat (a counter in the coordinator's key-value store, every
     second), and the others' read. A process whose counter stands still for `timeout` s, or a
     coordinator that no longer answers, ends this one: one line on stderr, exit status 1 (the newest
     checkpoint is what `resume=true` continues from). Without it JAX's runtime aborts the process
     with a C++ stack trace once its own heartbeat check fails."""
-    import threading
     import time
 
-    from jax._src import distributed as jax_distributed
-
-    client = jax_distributed.global_state.client
+    client = kv_client()
     seen = {i: (None, time.monotonic()) for i in range(count) if i != me}
 
     from mjxrl.cli import RESUME_HINT

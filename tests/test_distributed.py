@@ -130,3 +130,16 @@ def test_batch_axes_are_declared_so_a_layer_as_wide_as_the_envs_stays_whole():
     out = subprocess.run([sys.executable, "-c", DECLARED], capture_output=True, text=True, cwd=ROOT, timeout=1200)
     assert out.returncode == 0, out.stderr[-3000:]
     assert "declared ok" in out.stdout
+
+
+def test_the_one_private_jax_api_is_where_the_heartbeat_looks_for_it():
+    """`runtime.kv_client` reads `jax._src.distributed.global_state.client` (JAX has no public key-value
+    store): the attribute is there in this JAX; before `jax.distributed.initialize` it is None, which is
+    one line naming the version (a distributed run's processes use the client: test_multiprocess.py)."""
+    from jax._src import distributed
+
+    from mjxrl import cli, runtime
+
+    assert hasattr(distributed.global_state, "client")
+    with pytest.raises(cli.UsageError, match=r"jax \S+: no key-value store client"):
+        runtime.kv_client()
