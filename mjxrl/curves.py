@@ -12,7 +12,7 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 
-from mjxrl import cli
+from mjxrl.errors import UsageError
 from mjxrl.runs import RunDir
 from planners import maps
 
@@ -36,11 +36,11 @@ STEPS = FuncFormatter(_steps)
 def read_metrics(run_dir: Path) -> dict[str, np.ndarray]:
     path = RunDir(run_dir).metrics
     if not path.is_file():
-        raise cli.UsageError(f"{run_dir} holds no metrics.csv; pass directories written by python -m mjxrl.train")
+        raise UsageError(f"{run_dir} holds no metrics.csv; pass directories written by python -m mjxrl.train")
     with path.open(newline="") as f:
         rows = list(csv.DictReader(f))
     if not rows:
-        raise cli.UsageError(f"{path} has no rows yet")
+        raise UsageError(f"{path} has no rows yet")
     return {k: np.array([float(r[k]) if r.get(k) not in (None, "") else np.nan for r in rows]) for k in rows[0]}
 
 

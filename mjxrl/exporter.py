@@ -14,14 +14,15 @@ import onnx
 import onnxruntime as ort
 from onnx import TensorProto, helper, numpy_helper
 
-from mjxrl import cli, runs
+from mjxrl import runs
+from mjxrl.errors import UsageError
 from mjxrl.numpy_policy import BINARY, UNARY, NumpyPolicy, run_op
 
 TRACE_BATCH = 7  # the batch size traced; shapes holding it become the symbolic batch "B"
 CALLS = ("jit", "pjit", "closed_call", "core_call", "custom_jvp_call", "custom_vjp_call", "remat", "checkpoint")
 
 
-class ExportError(cli.UsageError):
+class ExportError(UsageError):
     """A policy that cannot be exported; the message is one line."""
 
 
@@ -248,7 +249,7 @@ def export(run_dir: Path, fmt: str, seed_index: int = 0) -> dict:
 
     `metadata.json` keeps one entry per exported format (exporting ONNX after npz keeps npz's)."""
     if fmt not in ("onnx", "npz"):
-        raise cli.UsageError(f"format must be onnx or npz, got {fmt!r}")
+        raise UsageError(f"format must be onnx or npz, got {fmt!r}")
     run = runs.load(Path(run_dir), seed_index)
     env, cfg = run.env, run.cfg
 

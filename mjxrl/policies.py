@@ -17,7 +17,8 @@ import jax.numpy as jnp
 import numpy as np
 import yaml
 
-from mjxrl import cli, config, runs
+from mjxrl import config, runs
+from mjxrl.errors import UsageError
 
 
 class Policy(NamedTuple):
@@ -80,7 +81,7 @@ def load_state(bundle: Path) -> runs.Run:
     bundle = Path(bundle)
     for name in ("config.yaml", "policy.npz", "meta.json"):
         if not (bundle / name).is_file():
-            raise cli.UsageError(f"{bundle} is not a policy bundle: {name} is missing")
+            raise UsageError(f"{bundle} is not a policy bundle: {name} is missing")
     cfg = config.from_saved(yaml.safe_load((bundle / "config.yaml").read_text()), bundle)
     env, learner = runs.build(cfg, check=False)
     template = runs.template(learner)
@@ -91,7 +92,7 @@ def load_state(bundle: Path) -> runs.Run:
     for i, leaf in enumerate(leaves):
         value = values.get(f"leaf_{i:05d}")
         if value is not None and value.shape != leaf.shape:
-            raise cli.UsageError(f"{bundle}: leaf {i} has shape {value.shape}, the agent needs {leaf.shape}")
+            raise UsageError(f"{bundle}: leaf {i} has shape {value.shape}, the agent needs {leaf.shape}")
         filled.append(jnp.asarray(value) if value is not None else jnp.zeros(leaf.shape, leaf.dtype))
     state = jax.tree.unflatten(treedef, filled)
     meta = json.loads((bundle / "meta.json").read_text())

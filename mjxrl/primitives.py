@@ -13,7 +13,8 @@ from typing import Any, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from mjxrl import cli, policies
+from mjxrl import policies
+from mjxrl.errors import UsageError
 from robots import omni
 from robots.omni import PRIMITIVE_INDEX, PRIMITIVES
 
@@ -30,7 +31,7 @@ class Library(NamedTuple):
     @staticmethod
     def index(name: str) -> int:
         if name not in PRIMITIVES:
-            raise cli.UsageError(f"unknown primitive '{name}'; known: {', '.join(PRIMITIVES)}")
+            raise UsageError(f"unknown primitive '{name}'; known: {', '.join(PRIMITIVES)}")
         return PRIMITIVE_INDEX[name]
 
 
@@ -55,8 +56,8 @@ def load(variant: str = "no_payload", root: Path = LIBRARY) -> Library:
     if not path.is_dir():
         known = sorted(p.name for p in Path(root).iterdir() if p.is_dir()) if Path(root).is_dir() else []
         there = ", ".join(known) or "none"
-        raise cli.UsageError(f"no primitive policies '{variant}' in {root}; there are: {there}")
+        raise UsageError(f"no primitive policies '{variant}' in {root}; there are: {there}")
     policy = policies.load(path)
     if policy.cfg.env_name != "omni_primitive":
-        raise cli.UsageError(f"{path} holds a policy for '{policy.cfg.env_name}', not omni_primitive")
+        raise UsageError(f"{path} holds a policy for '{policy.cfg.env_name}', not omni_primitive")
     return Library(policy.env, policy.act, variant, policy.env_steps)

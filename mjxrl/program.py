@@ -29,7 +29,7 @@ import numpy as np
 
 from envs import episodes
 from mjxrl import config, distributed, runs
-from mjxrl.cli import UsageError
+from mjxrl.errors import UsageError
 from mjxrl.registry import ALGOS, ENVS
 
 # Top-level keys that never split a program (the seed is a mapped input; the others name the run).

@@ -62,7 +62,7 @@ CLUSTERS = ("SLURM_JOB_ID", "OMPI_COMM_WORLD_SIZE")  # variables of the clusters
 
 def _initialize_distributed(jax) -> None:
     """`jax.distributed.initialize` from the variables above; a `UsageError` (one line) for what is wrong."""
-    from mjxrl.cli import UsageError
+    from mjxrl.errors import UsageError
 
     env = os.environ
     address, count, pid = (env.get(f"JAX_{k}") for k in ("COORDINATOR_ADDRESS", "NUM_PROCESSES", "PROCESS_ID"))
@@ -153,7 +153,7 @@ def kv_client():
     if client is None or not all(callable(getattr(client, m, None)) for m in KV_METHODS):
         import jax
 
-        from mjxrl.cli import UsageError
+        from mjxrl.errors import UsageError
 
         raise UsageError(
             f"jax {jax.__version__}: no key-value store client at jax._src.distributed.global_state.client "
@@ -173,7 +173,7 @@ def _watch(me: int, count: int, timeout: float) -> None:
     client = kv_client()
     seen = {i: (None, time.monotonic()) for i in range(count) if i != me}
 
-    from mjxrl.cli import RESUME_HINT
+    from mjxrl.errors import RESUME_HINT
 
     def stop(message: str) -> None:
         sys.stderr.write(f"error: process {me} of {count}: {message}; stopping ({RESUME_HINT})\n")
@@ -230,7 +230,7 @@ def _wait_for(address: str, timeout: float) -> None:
     import socket
     import time
 
-    from mjxrl.cli import UsageError
+    from mjxrl.errors import UsageError
 
     host, _, port = address.rpartition(":")
     deadline = time.monotonic() + timeout

@@ -129,22 +129,13 @@ def test_a_wheel_installs_whole_and_reproduces_outside_the_checkout(tmp_path):
     """`pip wheel .` then the wheel alone on the path (not the checkout), from a folder outside it: the
     paper tables, scenes, maps and shipped policies are package data, so `reproduce` plans a table (it
     once answered `unknown table 'safety'; tables: `) and the scenes and bundles load."""
-    build = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pip",
-            "wheel",
-            str(ROOT),
-            "--no-deps",
-            "--no-build-isolation",
-            "-q",
-            "-w",
-            str(tmp_path),
-        ],
-        capture_output=True,
-        text=True,
-    )
+    import shutil
+
+    source = tmp_path / "source"  # a copy: setuptools builds in the source tree (build/, *.egg-info)
+    skip = shutil.ignore_patterns(".*", "build", "outputs", "runs", "__pycache__", "results", "*.egg-info")
+    shutil.copytree(ROOT, source, ignore=skip)
+    wheel = [sys.executable, "-m", "pip", "wheel", str(source), "--no-deps", "--no-build-isolation", "-q"]
+    build = subprocess.run([*wheel, "-w", str(tmp_path)], capture_output=True, text=True)
     assert build.returncode == 0, build.stderr[-2000:]
     (wheel,) = tmp_path.glob("mjxrl-*.whl")
     site = tmp_path / "site"

@@ -1,1 +1,0 @@
-"""The omni base's tasks: its eight movement primitives."""

@@ -1,1 +1,0 @@
-"""The Franka Emika Panda arm's tasks: reach, with obstacle scenes."""
