@@ -3,8 +3,9 @@
 
 The navigation paper's two layers, run in MJX: value iteration on the grid map (`grid_vi`) picks
 the primitive for the robot's cell; the learned primitive policy (`mjxrl.primitives`, trained by
-`benchmarks/omni_primitives.py`) drives the base there in the physics, aiming at the destination
-cell's centre; after each primitive the robot's cell is re-estimated from its pose.
+`python -m mjxrl.reproduce table=primitives`, bundled by `benchmarks/omni_primitives.py`) drives the
+base there in the physics, aiming at the destination cell's centre; after each primitive the robot's
+cell is re-estimated from its pose.
 
 The base is a disc of `radius` m (the Robotino's 0.185 m, more than half a 0.25 m cell). The planner
 plans on the map inflated by it (`maps.inflate`: the cells whose centre lies within the radius of an
