@@ -15,11 +15,13 @@ whose losses turn non-finite is marked `diverged` and trains on beside the other
 program cannot touch theirs).
 """
 
+import dataclasses
 import datetime
 import json
 import time
 import warnings
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import yaml
@@ -145,110 +147,163 @@ def _start(program: Program, checkpointers: list[Checkpointer], console: Console
     return interruptible(program.prepare, min(learner.chunk_iterations, learner.iterations)), None, 0.0
 
 
+@dataclasses.dataclass
+class _Training:
+    """One program's training in the steps `train_program` takes: start (restore or prepare, the run
+    files begun), chunks until done (each logged, checkpointed, checked against the stop rules),
+    finish (the final evaluation, each cell's outcome)."""
+
+    program: Program
+    console: Console
+    deadline: float
+    where: list = dataclasses.field(default_factory=list)
+    checkpointers: list = dataclasses.field(default_factory=list)
+    loggers: list = dataclasses.field(default_factory=list)
+    state: Any = None
+    kept: Any = None  # the latest state whose chunk is in every cell's metrics.csv (what an interrupt saves)
+    offset: float = 0.0  # wall seconds of the run before this call (a resumed run's)
+    setup: float = 0.0
+    compile_time: float = 0.0
+    train_time: float = 0.0
+    trained: int = 0  # env steps trained by this call
+    chunk: int = 0
+    held: int = 0  # chunks in a row at stop_success
+    stopped: bool = False  # at the deadline
+    early: bool = False  # at stop_success
+    diverged: list = dataclasses.field(default_factory=list)
+    display: Any = None
+
+    @property
+    def wall(self) -> float:
+        return round(self.offset + self.setup + self.compile_time + self.train_time, 3)
+
+    def start(self) -> None:
+        tick = time.perf_counter()
+        program, cfgs = self.program, self.program.cfgs
+        writer = distributed.primary()  # over several processes, process 0 writes the run's files
+        self.where = [runs.RunDir(c.run_dir) for c in cfgs]
+        program.check()
+        self.checkpointers = [
+            Checkpointer(w.checkpoints, keep=c.run.keep_checkpoints) for c, w in zip(cfgs, self.where, strict=True)
+        ]
+        self.state, resumed, self.offset = _start(program, self.checkpointers, self.console)
+        self.kept = self.state
+        self.setup = time.perf_counter() - tick
+        for cfg, w in zip(cfgs, self.where, strict=True):
+            w.path.mkdir(parents=True, exist_ok=True)
+            if writer:
+                w.config.write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
+        self.loggers = [
+            RunLogger(w.metrics, w.tensorboard, resume_from=resumed) if writer else _Unlogged() for w in self.where
+        ]
+        total, seeds = program.learner.total_steps, f" x {program.seeds} seeds" if program.seeds > 1 else ""
+        if len(cfgs) == 1:
+            what = f"{total:,} env steps{seeds} -> {self.where[0].path}"
+        else:
+            differ = ", ".join(["seed", *program.varying])
+            what = f"{len(cfgs)} cells{seeds} x {total:,} env steps (cells differ in {differ})"
+        envs = ", ".join(dict.fromkeys(c.env_name for c in cfgs))
+        self.console.print(f"[bold]{cfgs[0].algo_name}[/] on [bold]{envs}[/]: {what}", highlight=False)
+        self.display = Display(total, env_steps(self.state), self.console)
+        self.diverged = [False] * len(cfgs)
+
+    def step(self, done: int) -> bool:
+        """One chunk from `done` iterations: trained, logged, saved where due; whether training goes on."""
+        program, learner, first = self.program, self.program.learner, self.program.cfgs[0]
+        iterations = min(learner.chunk_iterations, learner.iterations - done)
+        if not program.compiled(iterations):
+            self.display.stage("compiling")
+        self.compile_time += interruptible(program.compile, self.state, iterations)
+        self.display.stage("training")
+        clock_start = time.perf_counter()
+        self.state, metrics = interruptible(program.train, self.state, iterations)  # Ctrl-C keeps the last chunk
+        metrics = distributed.fetch(metrics)
+        elapsed = time.perf_counter() - clock_start
+        self.train_time += elapsed
+        self.chunk += 1
+        self.trained += iterations * learner.steps_per_iteration
+        steps, wall = env_steps(self.state), self.wall
+        rate = iterations * learner.steps_per_iteration * program.seeds / elapsed
+        mean = _log(
+            program, self.loggers, metrics, self.diverged, env_steps=steps, wall_time=wall, steps_per_second=rate
+        )
+        self.kept = self.state
+        eta = (learner.total_steps - steps) * self.train_time / max(self.trained, 1)
+        self.display.update({"env_steps": steps, "steps_per_second": rate * len(program.cfgs), **mean}, eta)
+        last = done + iterations == learner.iterations
+        self.held = self.held + 1 if _holds(first.run.stop_success, mean, learner.num_envs) else 0
+        self.early = not last and self.held >= first.run.stop_chunks
+        last |= self.early
+        if self.chunk % first.run.checkpoint_every == 0 or last or time.time() >= self.deadline:
+            _save(program, self.checkpointers, self.state, steps, wall)
+        if self.early:
+            self.console.print(
+                f"stop_success: the training success held >= {first.run.stop_success:g} for "
+                f"{self.held} chunks; stopping at {steps:,} env steps",
+                highlight=False,
+            )
+            return False
+        if time.time() >= self.deadline and not last:
+            self.stopped = True
+            return False
+        return True
+
+    def chunks(self) -> None:
+        learner = self.program.learner
+        try:
+            while (done := learner.iterations_done(env_steps(self.state))) < learner.iterations:
+                if not self.step(done):
+                    break
+            if not self.stopped:
+                self.display.stage("evaluating")
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the last whole chunk logged is kept
+            steps = env_steps(self.kept)
+            if steps not in self.checkpointers[0].steps():
+                _save(self.program, self.checkpointers, self.kept, steps, self.wall)
+            cfgs = self.program.cfgs
+            where_to = self.where[0].path if len(cfgs) == 1 else f"{len(cfgs)} cells' directories"
+            raise Interrupted(f"saved at {steps:,} env steps in {where_to}") from None
+        finally:
+            self.display.close()
+
+    def finish(self) -> list[dict]:
+        program, first = self.program, self.program.cfgs[0]
+        steps = env_steps(self.state)
+        eval_tick = time.perf_counter()
+        if self.stopped:
+            self.console.print(
+                f"stopped at the time limit after {steps:,} env steps; the same command continues", highlight=False
+            )
+            results = [None] * len(program.cfgs)
+        else:
+            cells = "" if len(program.cfgs) == 1 else f" of each of {len(program.cfgs)} cells"
+            self.console.print(
+                f"evaluating the policy{cells} on {first.run.eval_episodes} episodes ...", highlight=False
+            )
+            results = interruptible(program.final_evaluation, self.state)
+        seconds = {
+            "setup": self.setup,
+            "compile": self.compile_time,
+            "train": self.train_time,
+            "evaluation": time.perf_counter() - eval_tick,
+        }
+        return _outcomes(program, self.where, results, self.diverged, self.stopped, steps, seconds, self.early)
+
+
 def train_program(program: Program, deadline: float = float("inf"), console: Console | None = None) -> list[dict]:
     """Train the cells of one program into their run directories (see the module's docstring).
 
     Returns per cell {"run_dir", "status" (finished | stopped | diverged), "env_steps", "result"
     (the train_eval.json content, None when stopped), "setup_seconds", "compile_seconds", "train_seconds",
     "evaluation_seconds"}."""
-    console = console or distributed.console()
-    cfgs, learner = program.cfgs, program.learner
-    writer = distributed.primary()  # over several processes, process 0 writes the run's files
-    where = [runs.RunDir(c.run_dir) for c in cfgs]
-    tick = time.perf_counter()
-    program.check()
-    checkpointers = []
-    loggers = []
+    training = _Training(program, console or distributed.console(), deadline)
     try:
-        checkpointers = [
-            Checkpointer(w.checkpoints, keep=c.run.keep_checkpoints) for c, w in zip(cfgs, where, strict=True)
-        ]
-        state, resumed, offset = _start(program, checkpointers, console)
-        setup = time.perf_counter() - tick
-        for cfg, w in zip(cfgs, where, strict=True):
-            w.path.mkdir(parents=True, exist_ok=True)
-            if writer:
-                w.config.write_text(yaml.safe_dump(cfg.to_dict(), sort_keys=False))
-        start = env_steps(state)
-        loggers = [RunLogger(w.metrics, w.tensorboard, resume_from=resumed) if writer else _Unlogged() for w in where]
-        total, first = learner.total_steps, cfgs[0]
-        seeds = f" x {program.seeds} seeds" if program.seeds > 1 else ""
-        if len(cfgs) == 1:
-            what = f"{total:,} env steps{seeds} -> {where[0].path}"
-        else:
-            differ = ", ".join(["seed", *program.varying])
-            what = f"{len(cfgs)} cells{seeds} x {total:,} env steps (cells differ in {differ})"
-        envs = ", ".join(dict.fromkeys(c.env_name for c in cfgs))
-        console.print(f"[bold]{first.algo_name}[/] on [bold]{envs}[/]: {what}", highlight=False)
-        display = Display(total, start, console)
-        diverged = [False] * len(cfgs)
-        train_time = compile_time = 0.0
-        trained, chunk, stopped, held, early = 0, 0, False, 0, False
-        kept = state  # the latest state whose chunk is in every cell's metrics.csv (what an interrupt saves)
-        try:
-            while (done := learner.iterations_done(env_steps(state))) < learner.iterations:
-                iterations = min(learner.chunk_iterations, learner.iterations - done)
-                if not program.compiled(iterations):
-                    display.stage("compiling")
-                compile_time += interruptible(program.compile, state, iterations)
-                display.stage("training")
-                clock_start = time.perf_counter()
-                state, metrics = interruptible(program.train, state, iterations)  # Ctrl-C keeps the last chunk
-                metrics = distributed.fetch(metrics)
-                elapsed = time.perf_counter() - clock_start
-                train_time += elapsed
-                chunk += 1
-                trained += iterations * learner.steps_per_iteration
-                steps = env_steps(state)
-                wall = round(offset + setup + compile_time + train_time, 3)
-                rate = iterations * learner.steps_per_iteration * program.seeds / elapsed
-                mean = _log(program, loggers, metrics, diverged, env_steps=steps, wall_time=wall, steps_per_second=rate)
-                kept = state
-                eta = (total - steps) * train_time / max(trained, 1)
-                display.update({"env_steps": steps, "steps_per_second": rate * len(cfgs), **mean}, eta)
-                last = done + iterations == learner.iterations
-                held = held + 1 if _holds(first.run.stop_success, mean, learner.num_envs) else 0
-                early = not last and held >= first.run.stop_chunks
-                last |= early
-                if chunk % first.run.checkpoint_every == 0 or last or time.time() >= deadline:
-                    _save(program, checkpointers, state, steps, wall)
-                if early:
-                    console.print(
-                        f"stop_success: the training success held >= {first.run.stop_success:g} for "
-                        f"{held} chunks; stopping at {steps:,} env steps",
-                        highlight=False,
-                    )
-                    break
-                if time.time() >= deadline and not last:
-                    stopped = True
-                    break
-            if not stopped:
-                display.stage("evaluating")
-        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: the last whole chunk logged is kept
-            steps = env_steps(kept)
-            if steps not in checkpointers[0].steps():
-                _save(program, checkpointers, kept, steps, round(offset + setup + compile_time + train_time, 3))
-            where_to = where[0].path if len(cfgs) == 1 else f"{len(cfgs)} cells' directories"
-            raise Interrupted(f"saved at {steps:,} env steps in {where_to}") from None
-        finally:
-            display.close()
+        training.start()
+        training.chunks()
     finally:
-        for x in (*loggers, *checkpointers):
+        for x in (*training.loggers, *training.checkpointers):
             x.close()
-    steps = env_steps(state)
-    eval_tick = time.perf_counter()
-    if stopped:
-        console.print(
-            f"stopped at the time limit after {steps:,} env steps; the same command continues", highlight=False
-        )
-        results = [None] * len(cfgs)
-    else:
-        cells = "" if len(cfgs) == 1 else f" of each of {len(cfgs)} cells"
-        console.print(f"evaluating the policy{cells} on {first.run.eval_episodes} episodes ...", highlight=False)
-        results = interruptible(program.final_evaluation, state)
-    evaluation = time.perf_counter() - eval_tick
-    seconds = {"setup": setup, "compile": compile_time, "train": train_time, "evaluation": evaluation}
-    return _outcomes(program, where, results, diverged, stopped, steps, seconds, early)
+    return training.finish()
 
 
 class _Unlogged:

@@ -115,7 +115,8 @@ class Program:
         self.batched = self.lanes > 1
         self.varying, per_cell = cell_values(env, [c.env for c in self.cfgs])
         self.mesh = _mesh(first, learner, self.lanes)
-        self.values = self.place(jax.tree.map(lambda v: jnp.asarray(np.repeat(v, self.seeds, axis=0)), per_cell))
+        values = jax.tree.map(lambda v: jnp.asarray(np.repeat(v, self.seeds, axis=0)), per_cell)
+        self.values = self.place(values, state=False)
         self._train: dict[int, object] = {}
 
     def __len__(self) -> int:
@@ -177,11 +178,12 @@ class Program:
         batched = self.learner.batched(tree) if state else jax.tree.map(lambda _: False, tree)
         return distributed.shardings(tree, self.mesh, batched, lanes)
 
-    def place(self, tree):
-        """`tree` on the mesh, or committed to this process' device."""
+    def place(self, tree, state: bool = True):
+        """`tree` on the mesh (a state, or with `state=False` the lanes' values), or committed to this
+        process' device."""
         if self.mesh is None:
             return runs.commit(tree)
-        return distributed.put(tree, self.layout(tree))
+        return distributed.put(tree, self.layout(tree, state))
 
     def _init_fn(self):
         if not self.batched:

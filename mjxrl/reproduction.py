@@ -17,6 +17,7 @@ cells already evaluated.
 """
 
 import dataclasses
+import functools
 import json
 import shutil
 import time
@@ -420,137 +421,205 @@ def _check_output(path: Path, root: Path, overwrite: bool, table: str) -> None:
         raise UsageError(f"{held} exist(s) and are not this table's own; pass overwrite=true to replace, or out=DIR")
 
 
-def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
-    """Train, evaluate and tabulate every cell of the table `args.table` at `args.scale` (see the
-    module's docstring); the table's record, also written to `<out>/<name>.json` and `.md`."""
-    console = console or distributed.console()
-    table = load_table(args.table)
-    table_name = table.get("name", Path(args.table).stem)
-    todo = cells(table, table_name, args.scale, args.runs, args.rows, args.devices)
-    scale = table["scales"][args.scale]
-    settings = scale.get("evaluate", {})
-    try:
-        evaluation.EvaluateArgs(run=Path("."), planners=(), **settings)
-    except (TypeError, ValueError) as e:
-        raise UsageError(f"table {table_name}, scale {args.scale}: evaluate: {e}") from None
-    planners = tuple(table.get("planners", ()))
-    name = table_name if args.scale == "gpu" else f"{table_name}_{args.scale}"
-    out = Path(args.out)
-    previous = _previous(out / f"{name}.json")
-    built = cli.interruptible(driver.build, [c.cfg for c in todo])  # every program's env and learner, once
-    if args.plan:
-        print(f"table {table_name} ({args.scale}): " + "\n".join(plan_lines(todo, built, previous)))
-        return {"table": table_name, "scale": args.scale, "planned": True}
-    _check_output(out / f"{name}.json", Path(args.runs) / table_name / args.scale, args.overwrite, table_name)
-    distributed.barrier("mjxrl: the table's output checked")  # before process 0 writes it
-    writer = distributed.primary()  # over several processes, process 0 writes the table's files
-    if writer:
-        out.mkdir(parents=True, exist_ok=True)
-    record = {
-        "table": table_name,
-        "scale": args.scale,
-        **runtime.provenance(),
-        "evaluate": settings,
-        "groups": (previous or {}).get("groups", []),  # each program's phases, the latest run of each
-        "cells": [],
-        "rows": [],
-    }
-    paper = table.get("paper")
-    rows = [
-        {"env": c.env, "algo": c.algo, "row": c.row, "seed": c.seed, "run_dir": str(c.cfg.run_dir), "status": "pending"}
-        for c in todo
-    ]
-    learner_of = {i: p.learner for index, p in built for i in index}
-    finished = [_finished(c, learner_of[i]) for i, c in enumerate(todo)]
-    for r, c, done in zip(rows, todo, finished, strict=True):
-        if done and runs.RunDir(c.cfg.run_dir).evaluation.is_file():
-            r["status"], r["evaluation"] = (
-                "evaluated",
-                _brief(json.loads(runs.RunDir(c.cfg.run_dir).evaluation.read_text())),
-            )
+@dataclasses.dataclass
+class Table:
+    """One reproduction of a table at a scale: its cells, their rows and the record it writes, in the
+    steps `reproduce` takes (open, start, the cells an earlier call trained, training, finish)."""
 
-    def write():
-        if not writer:
-            return
-        record["cells"], record["rows"] = rows, _aggregate(rows, paper, todo)
-        record["peak_gpu_memory_bytes"] = _peak_memory()
-        (out / f"{name}.json").write_text(json.dumps(record, indent=2) + "\n")
-        (out / f"{name}.md").write_text(_markdown(record))
+    args: ReproduceArgs
+    console: Console
+    spec: dict  # the table file
+    name: str  # the table's name
+    todo: list[Cell]
+    settings: dict  # the protocol's sizes at this scale
+    planners: tuple
+    built: list  # `driver.build`: (cell indices, Program) of every program
+    previous: dict | None  # the record an earlier call wrote
+    record: dict = dataclasses.field(default_factory=dict)
+    rows: list[dict] = dataclasses.field(default_factory=list)
+    finished: list[bool] = dataclasses.field(default_factory=list)
+    writer: bool = True
+    tick: float = 0.0
 
-    write()
-    console.print(
-        f"table {table_name} ({args.scale}): " + "\n".join(plan_lines(todo, built, previous)), highlight=False
-    )
-    plans = Path(args.runs) / table_name / args.scale / "plans"
-    late = [i for i in range(len(todo)) if finished[i] and rows[i].get("evaluation") is None]
-    for index in program.plan([todo[i].cfg for i in late]) if late else []:
-        # trained by an earlier call that stopped before evaluating them
-        for k in index:
-            rows[late[k]]["status"] = "finished"
+    @property
+    def file(self) -> str:  # the name of its JSON, .md and figure
+        return self.name if self.args.scale == "gpu" else f"{self.name}_{self.args.scale}"
+
+    @property
+    def out(self) -> Path:
+        return Path(self.args.out)
+
+    @property
+    def plans(self) -> Path:  # the planners' paths, solved once per configuration set
+        return Path(self.args.runs) / self.name / self.args.scale / "plans"
+
+    @classmethod
+    def open(cls, args: ReproduceArgs, console: Console) -> "Table":
+        """The table file read and checked, its cells' configs loaded and every program built once."""
+        spec = load_table(args.table)
+        name = spec.get("name", Path(args.table).stem)
+        todo = cells(spec, name, args.scale, args.runs, args.rows, args.devices)
+        settings = spec["scales"][args.scale].get("evaluate", {})
         try:
-            _evaluate([todo[late[k]] for k in index], [rows[late[k]] for k in index], planners, settings, plans)
-        except KeyboardInterrupt:
-            raise cli.Interrupted(KEPT) from None
-        write()
-    train = [i for i in range(len(todo)) if not finished[i]]
-    for i in train:  # a cell stopped before its first checkpoint has nothing to continue from
-        where = runs.RunDir(todo[i].cfg.run_dir)
-        if writer and where.path.is_dir() and not runs.checkpoint_steps(where.checkpoints):
-            shutil.rmtree(where.path)
-    distributed.barrier("mjxrl: cells without a checkpoint cleared")
-    tick = [time.perf_counter()]
+            evaluation.EvaluateArgs(run=Path("."), planners=(), **settings)
+        except (TypeError, ValueError) as e:
+            raise UsageError(f"table {name}, scale {args.scale}: evaluate: {e}") from None
+        file = name if args.scale == "gpu" else f"{name}_{args.scale}"
+        previous = _previous(Path(args.out) / f"{file}.json")
+        built = cli.interruptible(driver.build, [c.cfg for c in todo])  # every program's env and learner, once
+        return cls(args, console, spec, name, todo, settings, tuple(spec.get("planners", ())), built, previous)
 
-    def after(index: list[int], outcomes: list[dict]) -> None:
-        cells_of = [train[i] for i in index]
-        mine = sorted(rows[i]["run_dir"] for i in cells_of)
-        record["groups"] = [g for g in record["groups"] if sorted(g.get("cells", [])) != mine]
-        record["groups"].append(
+    def plan_text(self) -> str:
+        return f"table {self.name} ({self.args.scale}): " + "\n".join(plan_lines(self.todo, self.built, self.previous))
+
+    def start(self) -> None:
+        """The output checked, the record begun, the cells an earlier call evaluated read back."""
+        args = self.args
+        _check_output(
+            self.out / f"{self.file}.json", Path(args.runs) / self.name / args.scale, args.overwrite, self.name
+        )
+        distributed.barrier("mjxrl: the table's output checked")  # before process 0 writes it
+        self.writer = distributed.primary()  # over several processes, process 0 writes the table's files
+        if self.writer:
+            self.out.mkdir(parents=True, exist_ok=True)
+        self.record = {
+            "table": self.name,
+            "scale": args.scale,
+            **runtime.provenance(),
+            "evaluate": self.settings,
+            "groups": (self.previous or {}).get("groups", []),  # each program's phases, the latest run of each
+            "cells": [],
+            "rows": [],
+        }
+        self.rows = [
             {
-                "cells": [rows[i]["run_dir"] for i in cells_of],
+                "env": c.env,
+                "algo": c.algo,
+                "row": c.row,
+                "seed": c.seed,
+                "run_dir": str(c.cfg.run_dir),
+                "status": "pending",
+            }
+            for c in self.todo
+        ]
+        learner_of = {i: p.learner for index, p in self.built for i in index}
+        self.finished = [_finished(c, learner_of[i]) for i, c in enumerate(self.todo)]
+        for r, c, done in zip(self.rows, self.todo, self.finished, strict=True):
+            if done and runs.RunDir(c.cfg.run_dir).evaluation.is_file():
+                r["status"], r["evaluation"] = (
+                    "evaluated",
+                    _brief(json.loads(runs.RunDir(c.cfg.run_dir).evaluation.read_text())),
+                )
+        self.write()
+        self.console.print(self.plan_text(), highlight=False)
+
+    def write(self) -> None:
+        if not self.writer:
+            return
+        self.record["cells"], self.record["rows"] = self.rows, _aggregate(self.rows, self.spec.get("paper"), self.todo)
+        self.record["peak_gpu_memory_bytes"] = _peak_memory()
+        (self.out / f"{self.file}.json").write_text(json.dumps(self.record, indent=2) + "\n")
+        (self.out / f"{self.file}.md").write_text(_markdown(self.record))
+
+    def _evaluate(self, index: list[int]) -> None:
+        todo, rows = [self.todo[i] for i in index], [self.rows[i] for i in index]
+        _evaluate(todo, rows, self.planners, self.settings, self.plans)
+
+    def evaluate_late(self) -> None:
+        """The cells an earlier call trained but stopped before evaluating, program by program."""
+        late = [i for i in range(len(self.todo)) if self.finished[i] and self.rows[i].get("evaluation") is None]
+        for index in program.plan([self.todo[i].cfg for i in late]) if late else []:
+            for k in index:
+                self.rows[late[k]]["status"] = "finished"
+            try:
+                self._evaluate([late[k] for k in index])
+            except KeyboardInterrupt:
+                raise cli.Interrupted(KEPT) from None
+            self.write()
+
+    def after(self, train: list[int], index: list[int], outcomes: list[dict]) -> None:
+        """A program's cells have trained: its phases recorded, then (unless stopped) its evaluation."""
+        cells_of = [train[i] for i in index]
+        mine = sorted(self.rows[i]["run_dir"] for i in cells_of)
+        groups = [g for g in self.record["groups"] if sorted(g.get("cells", [])) != mine]
+        phases = ("setup_seconds", "compile_seconds", "train_seconds", "evaluation_seconds")
+        groups.append(
+            {
+                "cells": [self.rows[i]["run_dir"] for i in cells_of],
                 "stopped": any(o["status"] == "stopped" for o in outcomes),
-                **{
-                    k: outcomes[0].get(k)
-                    for k in ("setup_seconds", "compile_seconds", "train_seconds", "evaluation_seconds")
-                },
-                "seconds": round(time.perf_counter() - tick[0], 2),
+                **{k: outcomes[0].get(k) for k in phases},
+                "seconds": round(time.perf_counter() - self.tick, 2),
             }
         )
+        self.record["groups"] = groups
         for i, o in zip(cells_of, outcomes, strict=True):
-            rows[i]["status"] = o["status"]
-        write()
+            self.rows[i]["status"] = o["status"]
+        self.write()
         if all(o["status"] != "stopped" for o in outcomes):
-            tick_eval = time.perf_counter()
-            _evaluate([todo[i] for i in cells_of], [rows[i] for i in cells_of], planners, settings, plans)
-            record["groups"][-1]["protocol_seconds"] = round(time.perf_counter() - tick_eval, 2)
-            write()
-        tick[0] = time.perf_counter()
+            tick = time.perf_counter()
+            self._evaluate(cells_of)
+            groups[-1]["protocol_seconds"] = round(time.perf_counter() - tick, 2)
+            self.write()
+        self.tick = time.perf_counter()
 
-    if train:
-        deadline = time.time() + args.time_limit if args.time_limit else float("inf")
-        # a program whose cells all train again is the one built above; one split by an earlier call
-        # (some of its cells finished) is built anew for the rest
+    def programs(self, train: list[int]) -> list:
+        """The programs of the cells left to train: one whose cells all train again is the one built;
+        one split by an earlier call (some of its cells finished) is built anew for the rest."""
         position = {i: k for k, i in enumerate(train)}
-        programs = []
-        for index, p in built:
+        out = []
+        for index, p in self.built:
             left = [position[i] for i in index if i in position]
             if left:
                 whole = len(left) == len(index)
                 cfgs = {i: c for i, c in zip(index, p.cfgs, strict=True)}  # padded as the whole program pads them
-                programs.append((left, p if whole else program.Program([cfgs[train[k]] for k in left])))
+                out.append((left, p if whole else program.Program([cfgs[train[k]] for k in left])))
+        return out
+
+    def train(self) -> None:
+        """Every cell not finished trained, program by program, each evaluated once it has."""
+        train = [i for i in range(len(self.todo)) if not self.finished[i]]
+        for i in train:  # a cell stopped before its first checkpoint has nothing to continue from
+            where = runs.RunDir(self.todo[i].cfg.run_dir)
+            if self.writer and where.path.is_dir() and not runs.checkpoint_steps(where.checkpoints):
+                shutil.rmtree(where.path)
+        distributed.barrier("mjxrl: cells without a checkpoint cleared")
+        if not train:
+            return
+        self.tick = time.perf_counter()
+        deadline = time.time() + self.args.time_limit if self.args.time_limit else float("inf")
+        after = functools.partial(self.after, train)
+        cfgs = [self.todo[i].cfg for i in train]
         try:
-            driver.train([todo[i].cfg for i in train], deadline, console, after, programs, start_missing=True)
+            driver.train(cfgs, deadline, self.console, after, self.programs(train), start_missing=True)
         except cli.Interrupted as e:
-            write()
+            self.write()
             raise cli.Interrupted(f"{e}; the same command continues") from None
         except KeyboardInterrupt:  # in a program's evaluation by the protocol: its trained cells are kept
-            write()
+            self.write()
             raise cli.Interrupted(KEPT) from None
-    if writer:
-        _curves(record, out / f"{name}_curves.png")
-    write()
-    done = sum(r.get("evaluation") is not None for r in rows)
-    console.print(f"{done}/{len(rows)} cells evaluated -> {out / (name + '.json')}", highlight=False)
-    return record
+
+    def finish(self) -> dict:
+        if self.writer:
+            _curves(self.record, self.out / f"{self.file}_curves.png")
+        self.write()
+        done = sum(r.get("evaluation") is not None for r in self.rows)
+        self.console.print(
+            f"{done}/{len(self.rows)} cells evaluated -> {self.out / (self.file + '.json')}", highlight=False
+        )
+        return self.record
+
+
+def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
+    """Train, evaluate and tabulate every cell of the table `args.table` at `args.scale` (see the
+    module's docstring); the table's record, also written to `<out>/<name>.json` and `.md`."""
+    table = Table.open(args, console or distributed.console())
+    if args.plan:
+        print(table.plan_text())
+        return {"table": table.name, "scale": args.scale, "planned": True}
+    table.start()
+    table.evaluate_late()
+    table.train()
+    return table.finish()
 
 
 def _brief(result: dict) -> dict:
