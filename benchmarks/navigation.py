@@ -64,7 +64,16 @@ def main() -> None:
         for key, lib in controllers.items():
             tick = time.perf_counter()
             res = navigation.navigate(
-                m, lib.act, lib.env, starts, goals, hidden, cfg, nav.sensing, nav.max_primitives, nav.radius
+                m,
+                lib.act,
+                lib.env,
+                starts,
+                goals,
+                hidden,
+                cfg,
+                sensing=nav.sensing,
+                max_primitives=nav.max_primitives,
+                radius=nav.radius,
             )
             per_run[key] = res.pop("per_run")
             entry[key] = {**res, "seconds": round(time.perf_counter() - tick, 2)}

@@ -26,112 +26,119 @@ class ExportError(UsageError):
     """A policy that cannot be exported; the message is one line."""
 
 
-def trace(fn, obs_dim: int) -> tuple[dict, dict]:
-    """(program, constants) of `fn(obs [B, obs_dim]) -> action [B, A]`."""
-    closed = jax.make_jaxpr(fn)(jnp.zeros((TRACE_BATCH, obs_dim), jnp.float32))
-    consts: dict[str, np.ndarray] = {}
-    dynamic: set[str] = {"obs"}
-    ops: list[dict] = []
-    counter = [0]
+class _Tracer:
+    """The program being written from a jaxpr: its constants, the values that depend on the input,
+    its ops; an op whose inputs are all constants is folded into a constant."""
 
-    def fresh(prefix="v"):
-        counter[0] += 1
-        return f"{prefix}{counter[0]}"
+    def __init__(self):
+        self.consts: dict[str, np.ndarray] = {}
+        self.dynamic: set[str] = {"obs"}
+        self.ops: list[dict] = []
+        self.counter = 0
 
-    def const(value) -> str:
-        name = fresh("c")
-        consts[name] = np.asarray(value)
+    def fresh(self, prefix: str = "v") -> str:
+        self.counter += 1
+        return f"{prefix}{self.counter}"
+
+    def const(self, value) -> str:
+        name = self.fresh("c")
+        self.consts[name] = np.asarray(value)
         return name
 
-    def emit(op: str, ins: list[str], n_out: int, params: dict | None = None) -> list[str]:
-        outs = [fresh() for _ in range(n_out)]
+    def emit(self, op: str, ins: list[str], n_out: int = 1, params: dict | None = None) -> list[str]:
+        outs = [self.fresh() for _ in range(n_out)]
         entry = {"op": op, "in": ins, "out": outs, "params": params or {}}
-        if any(i in dynamic for i in ins):
-            ops.append(entry)
-            dynamic.update(outs)
+        if any(i in self.dynamic for i in ins):
+            self.ops.append(entry)
+            self.dynamic.update(outs)
         else:  # fold: every input is a constant
-            values = run_op(entry, [consts[i] for i in ins], TRACE_BATCH)
+            values = run_op(entry, [self.consts[i] for i in ins], TRACE_BATCH)
             for name, value in zip(outs, values, strict=True):
-                consts[name] = np.asarray(value)
+                self.consts[name] = np.asarray(value)
         return outs
 
-    def batch_shape(shape, out_dynamic: bool):
-        return ["B" if (out_dynamic and i == 0 and d == TRACE_BATCH) else int(d) for i, d in enumerate(shape)]
+    def batch_shape(self, shape, ins: list[str]) -> list:
+        """`shape` with the traced batch as "B" where the value depends on the input."""
+        dyn = any(i in self.dynamic for i in ins)
+        return ["B" if (dyn and i == 0 and d == TRACE_BATCH) else int(d) for i, d in enumerate(shape)]
 
-    def walk(jaxpr, env: dict):
+    def walk(self, jaxpr, env: dict) -> list[str]:
         def read(v):
-            if hasattr(v, "val"):  # a literal
-                return const(v.val)
-            return env[v]
+            return self.const(v.val) if hasattr(v, "val") else env[v]  # a literal, or a named value
 
         for eqn in jaxpr.eqns:
             name = eqn.primitive.name
             ins = [read(v) for v in eqn.invars]
-            p = eqn.params
             if name in CALLS:
-                sub = p.get("jaxpr") or p.get("call_jaxpr") or p.get("fun_jaxpr")
+                sub = eqn.params.get("jaxpr") or eqn.params.get("call_jaxpr") or eqn.params.get("fun_jaxpr")
                 inner = sub.jaxpr if hasattr(sub, "consts") else sub
-                sub_env = {v: const(c) for v, c in zip(inner.constvars, getattr(sub, "consts", []), strict=True)}
+                sub_env = {v: self.const(c) for v, c in zip(inner.constvars, getattr(sub, "consts", []), strict=True)}
                 sub_env.update(zip(inner.invars, ins, strict=True))
-                outs = walk(inner, sub_env)
+                outs = self.walk(inner, sub_env)
             elif name in BINARY or name in UNARY:
-                outs = emit(name, ins, 1)
-            elif name == "integer_pow":
-                outs = emit(name, ins, 1, {"y": int(p["y"])})
-            elif name == "dot_general":
-                (lc, rc), (lb, rb) = p["dimension_numbers"]
-                shapes = [v.aval.shape for v in eqn.invars]
-                if lb or rb or len(shapes[0]) != 2 or len(shapes[1]) != 2 or tuple(lc) != (1,) or tuple(rc) != (0,):
-                    raise ExportError(f"dot_general {p['dimension_numbers']} on {shapes} is not a matrix product")
-                outs = emit("matmul", ins, 1)
-            elif name == "reshape":
-                dyn = any(i in dynamic for i in ins)
-                outs = emit("reshape", ins, 1, {"shape": batch_shape(p["new_sizes"], dyn)})
-            elif name == "broadcast_in_dim":
-                dyn = any(i in dynamic for i in ins)
-                outs = emit(
-                    "broadcast_in_dim",
-                    ins[:1],
-                    1,
-                    {"shape": batch_shape(p["shape"], dyn), "dims": [int(d) for d in p["broadcast_dimensions"]]},
-                )
-            elif name == "convert_element_type":
-                outs = emit("cast", ins, 1, {"dtype": np.dtype(p["new_dtype"]).name})
-            elif name in ("copy", "copy_p", "optimization_barrier"):
-                outs = ins
-            elif name == "concatenate":
-                outs = emit("concatenate", ins, 1, {"axis": int(p["dimension"])})
-            elif name == "slice":
-                if p.get("strides") not in (None, (1,) * len(p["start_indices"])):
-                    raise ExportError("strided slices are not supported")
-                outs = emit(
-                    "slice",
-                    ins,
-                    1,
-                    {"start": list(map(int, p["start_indices"])), "limit": list(map(int, p["limit_indices"]))},
-                )
-            elif name == "split":
-                outs = emit(
-                    "split", ins, len(eqn.outvars), {"sizes": list(map(int, p["sizes"])), "axis": int(p["axis"])}
-                )
-            elif name == "squeeze":
-                outs = emit("squeeze", ins, 1, {"dims": list(map(int, p["dimensions"]))})
-            elif name == "clamp":
-                outs = emit("clamp", ins, 1)
+                outs = self.emit(name, ins)
+            elif name in TRANSLATE:
+                outs = TRANSLATE[name](self, eqn, eqn.params, ins)
             else:
                 raise ExportError(f"the policy uses '{name}', which the exporter does not translate")
             for v, o in zip(eqn.outvars, outs, strict=True):
                 env[v] = o
         return [read(v) for v in jaxpr.outvars]
 
+
+def _matmul(t: _Tracer, eqn, p: dict, ins: list[str]) -> list[str]:
+    (lc, rc), (lb, rb) = p["dimension_numbers"]
+    shapes = [v.aval.shape for v in eqn.invars]
+    if lb or rb or len(shapes[0]) != 2 or len(shapes[1]) != 2 or tuple(lc) != (1,) or tuple(rc) != (0,):
+        raise ExportError(f"dot_general {p['dimension_numbers']} on {shapes} is not a matrix product")
+    return t.emit("matmul", ins)
+
+
+def _slice(t: _Tracer, eqn, p: dict, ins: list[str]) -> list[str]:
+    if p.get("strides") not in (None, (1,) * len(p["start_indices"])):
+        raise ExportError("strided slices are not supported")
+    bounds = {"start": list(map(int, p["start_indices"])), "limit": list(map(int, p["limit_indices"]))}
+    return t.emit("slice", ins, 1, bounds)
+
+
+# jaxpr primitive -> the program's op (those of BINARY and UNARY map to themselves): the tracer's half of
+# the op table, whose other halves are `numpy_policy.run_op` and `to_onnx`
+TRANSLATE = {
+    "integer_pow": lambda t, e, p, ins: t.emit("integer_pow", ins, 1, {"y": int(p["y"])}),
+    "dot_general": _matmul,
+    "reshape": lambda t, e, p, ins: t.emit("reshape", ins, 1, {"shape": t.batch_shape(p["new_sizes"], ins)}),
+    "broadcast_in_dim": lambda t, e, p, ins: t.emit(
+        "broadcast_in_dim",
+        ins[:1],
+        1,
+        {"shape": t.batch_shape(p["shape"], ins), "dims": [int(d) for d in p["broadcast_dimensions"]]},
+    ),
+    "convert_element_type": lambda t, e, p, ins: t.emit("cast", ins, 1, {"dtype": np.dtype(p["new_dtype"]).name}),
+    "copy": lambda t, e, p, ins: ins,
+    "copy_p": lambda t, e, p, ins: ins,
+    "optimization_barrier": lambda t, e, p, ins: ins,
+    "concatenate": lambda t, e, p, ins: t.emit("concatenate", ins, 1, {"axis": int(p["dimension"])}),
+    "slice": _slice,
+    "split": lambda t, e, p, ins: t.emit(
+        "split", ins, len(e.outvars), {"sizes": list(map(int, p["sizes"])), "axis": int(p["axis"])}
+    ),
+    "squeeze": lambda t, e, p, ins: t.emit("squeeze", ins, 1, {"dims": list(map(int, p["dimensions"]))}),
+    "clamp": lambda t, e, p, ins: t.emit("clamp", ins),
+}
+
+
+def trace(fn, obs_dim: int) -> tuple[dict, dict]:
+    """(program, constants) of `fn(obs [B, obs_dim]) -> action [B, A]`."""
+    closed = jax.make_jaxpr(fn)(jnp.zeros((TRACE_BATCH, obs_dim), jnp.float32))
+    t = _Tracer()
     jaxpr = closed.jaxpr
-    env = {v: const(c) for v, c in zip(jaxpr.constvars, closed.consts, strict=True)}
+    env = {v: t.const(c) for v, c in zip(jaxpr.constvars, closed.consts, strict=True)}
     env[jaxpr.invars[0]] = "obs"
-    (out,) = walk(jaxpr, env)
-    if out not in dynamic:
+    (out,) = t.walk(jaxpr, env)
+    if out not in t.dynamic:
         raise ExportError("the policy's action does not depend on the observation")
-    program = {"input": "obs", "obs_dim": obs_dim, "ops": ops, "outputs": {"action": out}}
-    return program, consts
+    program = {"input": "obs", "obs_dim": obs_dim, "ops": t.ops, "outputs": {"action": out}}
+    return program, t.consts
 
 
 def add_command(program: dict, consts: dict, scale: np.ndarray) -> None:

@@ -30,6 +30,7 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -226,6 +227,149 @@ def programs(env, act, cfg, payload=None):
     return make_executor(env, act, payload), jax.jit(lambda o, g, v: grid_vi.solve_batch(o, g, cfg, v))
 
 
+@dataclasses.dataclass
+class _Navigator:
+    """The runs of one `navigate` call in lockstep, in the steps of a primitive: `sense` (hidden
+    obstacles in range become known), `replan` (value iteration warm-started on what changed), `drive`
+    (every live run's primitive in MJX, its footprint checked at every control step), `record`."""
+
+    m: maps.Map
+    act: Any
+    env: Any
+    goals: np.ndarray
+    hidden: np.ndarray
+    cfg: grid_vi.GridConfig
+    sensing: float
+    radius: float
+    execute: Any
+    solve: Any
+    known: np.ndarray = None
+    truth: np.ndarray = None
+    blocked: np.ndarray = None
+    sol: Any = None
+    pose: np.ndarray = None
+    cell: np.ndarray = None
+    status: np.ndarray = None
+    runs: list = dataclasses.field(default_factory=list)
+    replans: np.ndarray = None
+    replan_ms: list = dataclasses.field(default_factory=list)
+    first_solve_s: float = 0.0
+    world: np.ndarray = None  # every cell's centre (m), for the sensing range
+
+    def centers(self, cells) -> np.ndarray:
+        return np.array([maps.cell_center(self.m, tuple(c)) for c in cells])
+
+    def start(self, starts: np.ndarray, start_offsets) -> None:
+        n, (h, w) = starts.shape[0], self.m.occupied.shape
+        self.known = np.repeat(self.m.occupied[None], n, 0)
+        self.truth = self.known | self.hidden
+        tick = time.perf_counter()
+        self.blocked = _plan_map(self.m, self.known, self.radius)  # what the planner plans on, renewed
+        goals = jnp.asarray(self.goals, jnp.int32)
+        self.sol = jax.block_until_ready(
+            self.solve(jnp.asarray(self.blocked), goals, jnp.zeros((n, h, w), jnp.float32))
+        )
+        self.first_solve_s = time.perf_counter() - tick
+        self.pose = np.concatenate([self.centers(starts), np.zeros((n, 1))], 1)
+        if start_offsets is not None:
+            self.pose = self.pose + np.asarray(start_offsets, self.pose.dtype)
+        self.cell = starts.copy()
+        self.status = np.array(["running"] * n, dtype=object)
+        self.runs = [
+            {"cells": [self.cell[i].tolist()], "primitives": [], "poses": [self.pose[i].tolist()]} for i in range(n)
+        ]
+        self.replans = np.zeros(n, int)
+        rr, cc = np.nonzero(np.ones((h, w), bool))
+        self.world = self.centers(np.stack([rr, cc], 1)).reshape(h, w, 2)
+
+    def sense(self, live: np.ndarray) -> np.ndarray:
+        """Before each primitive: the hidden obstacles within range become known; which runs changed."""
+        changed = np.zeros(len(live), bool)
+        for i in np.nonzero(live)[0]:
+            new = self.hidden[i] & (np.linalg.norm(self.world - self.pose[i, :2], axis=-1) <= self.sensing)
+            new &= ~self.known[i]
+            if new.any():
+                self.known[i] |= new
+                changed[i] = True
+        return changed
+
+    def replan(self, changed: np.ndarray) -> None:
+        self.replans += changed
+        tick = time.perf_counter()
+        self.blocked = _plan_map(self.m, self.known, self.radius)
+        goals = jnp.asarray(self.goals, jnp.int32)
+        self.sol = jax.block_until_ready(self.solve(jnp.asarray(self.blocked), goals, self.sol.values))
+        self.replan_ms.append((time.perf_counter() - tick) * 1e3)
+
+    def drive(self, live: np.ndarray) -> None:
+        """Every live run's next primitive, as the policy of its cell says, executed in the physics."""
+        n, (h, w) = len(live), self.m.occupied.shape
+        moves = np.asarray(self.sol.policy)[np.arange(n), self.cell[:, 0], self.cell[:, 1]]
+        stuck = live & (moves < 0)
+        self.status[stuck] = "stuck"
+        live &= ~stuck
+        moves = np.maximum(moves, 0)
+        step = np.array([(grid_vi.MOVES[a][1], grid_vi.MOVES[a][2]) for a in moves])
+        length = np.array([self.cfg.long_cells if grid_vi.MOVES[a][3] else 1 for a in moves])
+        dest = np.clip(self.cell + step * length[:, None], 0, [h - 1, w - 1])
+        target = np.concatenate([self.centers(dest), np.zeros((n, 1))], 1)
+        # a move's index is its primitive's: grid_vi.MOVES follows robots.omni.PRIMITIVES
+        final, poses = self.execute(
+            jnp.asarray(moves, jnp.int32), jnp.asarray(self.pose, jnp.float32), jnp.asarray(target, jnp.float32)
+        )
+        final, poses = np.asarray(final), np.asarray(poses)
+        for i in np.nonzero(live)[0]:
+            self.record(i, moves[i], final[i], poses[i])
+
+    def record(self, i: int, move: int, final: np.ndarray, poses: np.ndarray) -> None:
+        """Run i's primitive kept; a control step whose footprint touches the true map ends it."""
+        h, w = self.m.occupied.shape
+        run = self.runs[i]
+        trail = [maps.world_to_cell(self.m, (p[0], p[1])) for p in poses]
+        inside = [(0 <= r < h and 0 <= c < w) for r, c in trail]
+        run["primitives"].append(grid_vi.NAMES[move])
+        run["poses"] += poses.tolist()
+        hit = ~np.array(inside) | maps.disc_hits(self.m, self.truth[i], poses[:, :2], self.radius)
+        if hit.any():
+            self.status[i] = "collision"
+            # where it hit: the pose of the first control step in an occupied cell
+            run["collision_at"] = len(run["poses"]) - len(trail) + int(np.argmax(hit))
+            return
+        self.pose[i] = final
+        self.cell[i] = _standing_cell(self.m, self.blocked[i], final[:2])
+        run["cells"].append(self.cell[i].tolist())
+        if tuple(self.cell[i]) == tuple(self.goals[i]):
+            self.status[i] = "success"
+
+    def summary(self, starts: np.ndarray) -> dict:
+        self.status[self.status == "running"] = "timeout"
+        goal_xy, status, runs = self.centers(self.goals), self.status, self.runs
+        for i, run in enumerate(runs):
+            run.update(
+                outcome=str(status[i]),
+                replans=int(self.replans[i]),
+                final_error_m=float(np.linalg.norm(self.pose[i, :2] - goal_xy[i])),
+                time_to_goal_s=len(run["primitives"]) * self.env.episode_length * self.env.dt
+                if status[i] == "success"
+                else None,
+                start=starts[i].tolist(),
+                goal=self.goals[i].tolist(),
+                hidden=np.argwhere(self.hidden[i]).tolist(),
+            )
+        ok = np.nonzero(status == "success")[0]
+        return {
+            "runs": len(runs),
+            "success_rate": float(len(ok) / len(runs)),
+            "outcomes": {k: int((status == k).sum()) for k in OUTCOMES},
+            "time_to_goal_s": float(np.mean([runs[i]["time_to_goal_s"] for i in ok])) if len(ok) else None,
+            "final_error_m": float(np.mean([runs[i]["final_error_m"] for i in ok])) if len(ok) else None,
+            "replans_per_run": float(self.replans.mean()),
+            "replan_latency_ms": float(np.mean(self.replan_ms)) if self.replan_ms else None,
+            "first_solve_ms_with_compile": self.first_solve_s * 1e3,
+            "per_run": runs,
+        }
+
+
 def navigate(
     m: maps.Map,
     act,
@@ -234,9 +378,10 @@ def navigate(
     goals,
     hidden,
     cfg,
-    sensing,
-    max_primitives,
-    radius=omni.BASE_RADIUS,
+    *,
+    sensing: float,
+    max_primitives: int,
+    radius: float = omni.BASE_RADIUS,
     payload=None,
     start_offsets=None,
     compiled=None,
@@ -244,104 +389,18 @@ def navigate(
     """Run len(starts) navigations in lockstep; per run its record, and the batch's timings.
     `start_offsets` [n, 3] (m, m, rad) move each start pose from its cell's centre (heading 0);
     `compiled` is `programs(env, act, cfg, payload)`, built here when not given."""
-    n = starts.shape[0]
-    h, w = m.occupied.shape
-    known = np.repeat(m.occupied[None], n, 0)
-    truth = known | hidden
     execute, solve = compiled or programs(env, act, cfg, payload)
-    goals_j = jnp.asarray(goals, jnp.int32)
-    values = jnp.zeros((n, h, w), jnp.float32)
-    tick = time.perf_counter()
-    blocked = _plan_map(m, known, radius)  # what the planner plans on, renewed with what is revealed
-    sol = jax.block_until_ready(solve(jnp.asarray(blocked), goals_j, values))
-    first_solve_s = time.perf_counter() - tick
-    centers = lambda cells: np.array([maps.cell_center(m, tuple(c)) for c in cells])  # noqa: E731
-    pose = np.concatenate([centers(starts), np.zeros((n, 1))], 1)
-    if start_offsets is not None:
-        pose = pose + np.asarray(start_offsets, pose.dtype)
-    cell = starts.copy()
-    status = np.array(["running"] * n, dtype=object)
-    record = [{"cells": [cell[i].tolist()], "primitives": [], "poses": [pose[i].tolist()]} for i in range(n)]
-    replans, replan_ms = np.zeros(n, int), []
-    rr, cc = np.nonzero(np.ones((h, w), bool))
-    world = centers(np.stack([rr, cc], 1)).reshape(h, w, 2)
+    nav = _Navigator(m, act, env, goals, hidden, cfg, sensing, radius, execute, solve)
+    nav.start(starts, start_offsets)
     for _ in range(max_primitives):
-        live = status == "running"
+        live = nav.status == "running"
         if not live.any():
             break
-        # sensing, before each primitive: hidden obstacles within range become known and trigger a replan
-        changed = np.zeros(n, bool)
-        for i in np.nonzero(live)[0]:
-            new = hidden[i] & (np.linalg.norm(world - pose[i, :2], axis=-1) <= sensing) & ~known[i]
-            if new.any():
-                known[i] |= new
-                changed[i] = True
+        changed = nav.sense(live)
         if changed.any():
-            replans += changed
-            tick = time.perf_counter()
-            blocked = _plan_map(m, known, radius)
-            sol = jax.block_until_ready(solve(jnp.asarray(blocked), goals_j, sol.values))
-            replan_ms.append((time.perf_counter() - tick) * 1e3)
-        policy = np.asarray(sol.policy)
-        moves = policy[np.arange(n), cell[:, 0], cell[:, 1]]
-        stuck = live & (moves < 0)
-        status[stuck] = "stuck"
-        live &= ~stuck
-        moves = np.maximum(moves, 0)
-        step = np.array([(grid_vi.MOVES[a][1], grid_vi.MOVES[a][2]) for a in moves])
-        length = np.array([cfg.long_cells if grid_vi.MOVES[a][3] else 1 for a in moves])
-        dest = cell + step * length[:, None]
-        dest = np.clip(dest, 0, [h - 1, w - 1])
-        target = np.concatenate([centers(dest), np.zeros((n, 1))], 1)
-        # a move's index is its primitive's: grid_vi.MOVES follows robots.omni.PRIMITIVES
-        final, poses = execute(
-            jnp.asarray(moves, jnp.int32), jnp.asarray(pose, jnp.float32), jnp.asarray(target, jnp.float32)
-        )
-        final, poses = np.asarray(final), np.asarray(poses)
-        for i in np.nonzero(live)[0]:
-            trail = [maps.world_to_cell(m, (p[0], p[1])) for p in poses[i]]
-            inside = [(0 <= r < h and 0 <= c < w) for r, c in trail]
-            record[i]["primitives"].append(grid_vi.NAMES[moves[i]])
-            record[i]["poses"] += poses[i].tolist()
-            hit = ~np.array(inside) | maps.disc_hits(m, truth[i], poses[i][:, :2], radius)
-            if hit.any():
-                status[i] = "collision"
-                # where it hit: the pose of the first control step in an occupied cell
-                record[i]["collision_at"] = len(record[i]["poses"]) - len(trail) + int(np.argmax(hit))
-                continue
-            pose[i] = final[i]
-            cell[i] = _standing_cell(m, blocked[i], final[i, :2])
-            record[i]["cells"].append(cell[i].tolist())
-            if tuple(cell[i]) == tuple(goals[i]):
-                status[i] = "success"
-    status[status == "running"] = "timeout"
-    goal_xy = centers(goals)
-    for i in range(n):
-        record[i].update(
-            outcome=str(status[i]),
-            replans=int(replans[i]),
-            final_error_m=float(np.linalg.norm(pose[i, :2] - goal_xy[i])),
-            time_to_goal_s=len(record[i]["primitives"]) * env.episode_length * env.dt
-            if status[i] == "success"
-            else None,
-            start=starts[i].tolist(),
-            goal=goals[i].tolist(),
-            hidden=np.argwhere(hidden[i]).tolist(),
-        )
-    ok = status == "success"
-    return {
-        "runs": n,
-        "success_rate": float(ok.mean()),
-        "outcomes": {k: int((status == k).sum()) for k in OUTCOMES},
-        "time_to_goal_s": float(np.mean([record[i]["time_to_goal_s"] for i in np.nonzero(ok)[0]]))
-        if ok.any()
-        else None,
-        "final_error_m": float(np.mean([record[i]["final_error_m"] for i in np.nonzero(ok)[0]])) if ok.any() else None,
-        "replans_per_run": float(replans.mean()),
-        "replan_latency_ms": float(np.mean(replan_ms)) if replan_ms else None,
-        "first_solve_ms_with_compile": first_solve_s * 1e3,
-        "per_run": record,
-    }
+            nav.replan(changed)
+        nav.drive(live)
+    return nav.summary(starts)
 
 
 def cell_mover(m: maps.Map, env, act, cfg, batch: int, max_primitives: int, radius=omni.BASE_RADIUS, noise=0.0):
@@ -361,7 +420,20 @@ def cell_mover(m: maps.Map, env, act, cfg, batch: int, max_primitives: int, radi
             k = len(s)
             s, g = (np.concatenate([a, np.repeat(a[:1], batch - k, 0)]) for a in (s, g))  # one shape, one compile
             offsets = rng.uniform(-1.0, 1.0, (batch, 3)) * noise
-            res = navigate(m, act, env, s, g, nothing, cfg, 0.0, max_primitives, radius, None, offsets, compiled)
+            res = navigate(
+                m,
+                act,
+                env,
+                s,
+                g,
+                nothing,
+                cfg,
+                sensing=0.0,
+                max_primitives=max_primitives,
+                radius=radius,
+                start_offsets=offsets,
+                compiled=compiled,
+            )
             count += [len(r["primitives"]) for r in res["per_run"][:k]]
             outcomes += [r["outcome"] for r in res["per_run"][:k]]
         return np.array(count, int), np.array(outcomes, object)
@@ -394,7 +466,19 @@ def run(args: NavigateArgs, cfg: grid_vi.GridConfig) -> dict:
             file=sys.stderr,
         )
     tick = time.perf_counter()
-    result = navigate(m, act, env, starts, goals, hidden, cfg, args.sensing, args.max_primitives, args.radius, payload)
+    result = navigate(
+        m,
+        act,
+        env,
+        starts,
+        goals,
+        hidden,
+        cfg,
+        sensing=args.sensing,
+        max_primitives=args.max_primitives,
+        radius=args.radius,
+        payload=payload,
+    )
     result.update(
         seconds=round(time.perf_counter() - tick, 2),
         map=str(args.map),

@@ -152,7 +152,9 @@ def test_a_collision_is_drawn_where_it_happened(tmp_path):
 
     starts, goals = np.array([[0, 17]]), np.array([[8, 0]])
     hidden = np.zeros((1, *m.occupied.shape), bool)
-    res = navigation.navigate(m, swerve, env, starts, goals, hidden, grid_vi.GridConfig(), 1.25, 10)
+    res = navigation.navigate(
+        m, swerve, env, starts, goals, hidden, grid_vi.GridConfig(), sensing=1.25, max_primitives=10
+    )
     run = res["per_run"][0]
     assert run["outcome"] == "collision" and run["time_to_goal_s"] is None
     driven = curves.driven_poses(run)

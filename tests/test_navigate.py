@@ -42,7 +42,12 @@ def result():
     hidden = np.stack(
         [navigation.place_obstacles(m, np.asarray(first.policy[i]), starts[i], goals[i], 2, rng, cfg) for i in range(3)]
     )
-    return m, lib.env, hidden, navigation.navigate(m, lib.act, lib.env, starts, goals, hidden, cfg, 1.5, 40)
+    return (
+        m,
+        lib.env,
+        hidden,
+        navigation.navigate(m, lib.act, lib.env, starts, goals, hidden, cfg, sensing=1.5, max_primitives=40),
+    )
 
 
 def test_runs_reach_their_goals_around_obstacles_they_meet(result):
@@ -130,7 +135,8 @@ def test_the_readmes_navigate_examples_run_without_a_warning(tmp_path, capsys, m
     import re
 
     readme = (ROOT / "README.md").read_text()
-    examples = sorted(set(re.findall(r"python -m mjxrl\.navigate (map=[^\n`|]*)", readme)))
+    found = set(re.findall(r"python -m mjxrl\.navigate (map=[^\n`|]*)", readme))
+    examples = sorted(e for e in found if (ROOT / e.split()[0].removeprefix("map=")).is_file())  # not map=FILE
     assert len(examples) >= 3, examples
     monkeypatch.chdir(ROOT)
     for i, words in enumerate(examples):
