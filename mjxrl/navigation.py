@@ -26,6 +26,7 @@ batched warm-started planner call), and per run the cells, primitives and outcom
 """
 
 import dataclasses
+import functools
 import json
 import sys
 import time
@@ -234,7 +235,6 @@ class _Navigator:
     (every live run's primitive in MJX, its footprint checked at every control step), `record`."""
 
     m: maps.Map
-    act: Any
     env: Any
     goals: np.ndarray
     hidden: np.ndarray
@@ -256,6 +256,10 @@ class _Navigator:
     first_solve_s: float = 0.0
     world: np.ndarray = None  # every cell's centre (m), for the sensing range
 
+    @functools.cached_property
+    def goal_cells(self) -> jax.Array:  # the goals as the planner takes them, made once
+        return jnp.asarray(self.goals, jnp.int32)
+
     def centers(self, cells) -> np.ndarray:
         return np.array([maps.cell_center(self.m, tuple(c)) for c in cells])
 
@@ -265,10 +269,8 @@ class _Navigator:
         self.truth = self.known | self.hidden
         tick = time.perf_counter()
         self.blocked = _plan_map(self.m, self.known, self.radius)  # what the planner plans on, renewed
-        goals = jnp.asarray(self.goals, jnp.int32)
-        self.sol = jax.block_until_ready(
-            self.solve(jnp.asarray(self.blocked), goals, jnp.zeros((n, h, w), jnp.float32))
-        )
+        zeros = jnp.zeros((n, h, w), jnp.float32)
+        self.sol = jax.block_until_ready(self.solve(jnp.asarray(self.blocked), self.goal_cells, zeros))
         self.first_solve_s = time.perf_counter() - tick
         self.pose = np.concatenate([self.centers(starts), np.zeros((n, 1))], 1)
         if start_offsets is not None:
@@ -297,8 +299,7 @@ class _Navigator:
         self.replans += changed
         tick = time.perf_counter()
         self.blocked = _plan_map(self.m, self.known, self.radius)
-        goals = jnp.asarray(self.goals, jnp.int32)
-        self.sol = jax.block_until_ready(self.solve(jnp.asarray(self.blocked), goals, self.sol.values))
+        self.sol = jax.block_until_ready(self.solve(jnp.asarray(self.blocked), self.goal_cells, self.sol.values))
         self.replan_ms.append((time.perf_counter() - tick) * 1e3)
 
     def drive(self, live: np.ndarray) -> None:
@@ -390,7 +391,7 @@ def navigate(
     `start_offsets` [n, 3] (m, m, rad) move each start pose from its cell's centre (heading 0);
     `compiled` is `programs(env, act, cfg, payload)`, built here when not given."""
     execute, solve = compiled or programs(env, act, cfg, payload)
-    nav = _Navigator(m, act, env, goals, hidden, cfg, sensing, radius, execute, solve)
+    nav = _Navigator(m, env, goals, hidden, cfg, sensing, radius, execute, solve)
     nav.start(starts, start_offsets)
     for _ in range(max_primitives):
         live = nav.status == "running"

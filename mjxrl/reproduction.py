@@ -421,6 +421,11 @@ def _check_output(path: Path, root: Path, overwrite: bool, table: str) -> None:
         raise UsageError(f"{held} exist(s) and are not this table's own; pass overwrite=true to replace, or out=DIR")
 
 
+def _file_name(table: str, scale: str) -> str:
+    """The stem of a table's JSON, .md and figure: the gpu scale's bare, the others suffixed."""
+    return table if scale == "gpu" else f"{table}_{scale}"
+
+
 @dataclasses.dataclass
 class Table:
     """One reproduction of a table at a scale: its cells, their rows and the record it writes, in the
@@ -443,7 +448,7 @@ class Table:
 
     @property
     def file(self) -> str:  # the name of its JSON, .md and figure
-        return self.name if self.args.scale == "gpu" else f"{self.name}_{self.args.scale}"
+        return _file_name(self.name, self.args.scale)
 
     @property
     def out(self) -> Path:
@@ -464,8 +469,7 @@ class Table:
             evaluation.EvaluateArgs(run=Path("."), planners=(), **settings)
         except (TypeError, ValueError) as e:
             raise UsageError(f"table {name}, scale {args.scale}: evaluate: {e}") from None
-        file = name if args.scale == "gpu" else f"{name}_{args.scale}"
-        previous = _previous(Path(args.out) / f"{file}.json")
+        previous = _previous(Path(args.out) / f"{_file_name(name, args.scale)}.json")
         built = cli.interruptible(driver.build, [c.cfg for c in todo])  # every program's env and learner, once
         return cls(args, console, spec, name, todo, settings, tuple(spec.get("planners", ())), built, previous)
 
