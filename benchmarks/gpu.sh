@@ -18,7 +18,9 @@
 #                                       has time (a part that leaves its figures missing twice ends it)
 #   bash benchmarks/gpu.sh status       which figures exist (and of which card, when) and which are missing;
 #                                       the checkout's benchmarks/results count where a GPU measured them in
-#                                       the last GPU_FRESH_DAYS (default 3), so a fresh machine goes on from them
+#                                       the last GPU_FRESH_DAYS (default 3; a table's at any age), so a fresh
+#                                       machine goes on from them; a table a GPU left unfinished goes on from
+#                                       its checkout JSON's evaluated cells
 # A call's seconds (GPU_CALL_S, default 560: a call is 600 s, less the install and the copy back) bound
 # every step; a step that would start with under 20 s left is skipped. State that outlives a call of the
 # same warm machine lives in $MJXRL_GPU_STATE (default /tmp/mjxrl_gpu, outside the checkout that
@@ -61,10 +63,25 @@ step() {  # the most seconds it may take (capped by what the call has left), the
 }
 table() {  # NAME: the table at this scale, continued from the state's runs/, stopped before the call ends
   local scale=gpu; (( smoke )) && scale=smoke
+  local suffix=""; (( smoke )) && suffix=_smoke
+  # a fresh machine goes on from the checkout's JSON of a GPU that did not finish the table: the cells it
+  # holds evaluated are kept (their runs died with that machine), the others train here
+  local shipped=${MJXRL_GPU_SHIPPED:-benchmarks/results}/$1$suffix.json
+  if [ ! -f "$results/$1$suffix.json" ] && [ -f "$shipped" ] && python - "$shipped" <<'PY'
+import json
+import sys
+
+record = json.load(open(sys.argv[1]))
+cells = record.get("cells") or []
+unfinished = any(c.get("evaluation") is None for c in cells)
+sys.exit(0 if record.get("device", {}).get("platform") == "gpu" and unfinished else 1)
+PY
+  then
+    cp "$shipped" "$results/" && echo "== going on from $shipped (its evaluated cells are kept)"
+  fi
   local stop=$(( $(left) - 90 ))  # a chunk boundary, then its save, the evaluation of what finished, the tables
   (( stop < 30 )) && stop=30
   step "$(left)" python -m mjxrl.reproduce "table=$1" "scale=$scale" "runs=$runs" "out=$results" "time_limit=$stop"
-  local suffix=""; (( smoke )) && suffix=_smoke
   publish "$1$suffix.json" "$1$suffix.md" "$1${suffix}_curves.png"
 }
 
@@ -151,7 +168,9 @@ def found(name):
         gpu = record["device"]["platform"] == "gpu"
     except (OSError, KeyError, ValueError, TypeError):
         return path
-    return shipped / name if gpu and datetime.datetime.now(datetime.UTC) - when <= fresh else path
+    table = isinstance(record.get("cells"), list)  # a table's cells do not age as a speed figure does
+    recent = datetime.datetime.now(datetime.UTC) - when <= fresh
+    return shipped / name if gpu and (table or recent) else path
 
 s = "_smoke" if smoke else ""
 parts = {  # part: its figures

@@ -13,7 +13,9 @@ suffix), with a learning-curve figure `<table>[_<scale>]_curves.png` (mean and b
 `rows=A,B` trains and reports only those rows (their cells keep their run directories, so a table
 can be run a row at a time). `time_limit=S` stops at the first chunk boundary after S seconds, every
 running cell saved; the same command again continues every cell from its checkpoints and skips the
-cells already evaluated.
+cells already evaluated. A cell the table's JSON lists as evaluated whose run directory is not on this
+machine (the JSON came back from another machine, the run directories did not) keeps its evaluation and
+is not trained again, so a table too long for one machine's time is filled over several.
 """
 
 import dataclasses
@@ -181,6 +183,9 @@ def _check_table(table: dict, path: Path) -> None:
         per_algo = scale.get("algo_train", {})
         ok = isinstance(per_algo, dict) and all(_words(v) for v in per_algo.values())
         need(ok, f"scales.{name}.algo_train", "a mapping of algorithms to lists of key=value words", per_algo)
+        algo_rows = scale.get("algo_rows", {})
+        ok = isinstance(algo_rows, dict) and all(_words(v) for v in algo_rows.values())
+        need(ok, f"scales.{name}.algo_rows", "a mapping of algorithms to lists of row names", algo_rows)
 
 
 def cells(table: dict, name: str, scale: str, root: Path, only: tuple[str, ...] = (), devices: str = "1") -> list[Cell]:
@@ -197,14 +202,20 @@ def cells(table: dict, name: str, scale: str, root: Path, only: tuple[str, ...] 
             known = ", ".join(table["rows"])
             raise UsageError(f"table {name}, scale {scale}: no row {missing[0]!r}; its rows: {known}")
         rows = {r: table["rows"][r] for r in rows}
+    scale_rows = list(rows)
     unknown = [r for r in only if r not in rows]
     if unknown:
         raise UsageError(f"table {name} ({scale}) has no row {unknown[0]!r}; its rows: {', '.join(rows)}")
     rows = {r: v for r, v in rows.items() if not only or r in only}
+    algo_rows = s.get("algo_rows", {})  # an algorithm trained on some rows only
+    for algo, named in algo_rows.items():
+        bad = [algo] if algo not in algos else [r for r in named if r not in scale_rows]
+        if bad:
+            raise UsageError(f"table {name}, scale {scale}: algo_rows names {bad[0]!r}, not one of its algos or rows")
     out = []
     for env in envs:
         for algo in algos:
-            for row in rows:
+            for row in [r for r in rows if algo not in algo_rows or r in algo_rows[algo]]:
                 for seed in seeds:
                     run_dir = Path(root) / name / scale / env / algo / row / f"seed{seed}"
                     per_algo = s.get("algo_train", {}).get(algo, [])
@@ -264,7 +275,7 @@ def _aggregate(rows: list[dict], paper: str | None, todo: list[Cell]) -> list[di
             if values:
                 entry[k], entry[f"{k}_std"] = float(np.mean(values)), float(np.std(values))
         entry["diverged"] = sum(g["status"] == "diverged" for g, _ in group)
-        hits = [h for g, _ in group if (h := _reached(Path(g["run_dir"]))) is not None]
+        hits = [h for g, _ in group if (h := g.get("reached_at")) is not None]
         entry["reached"] = len(hits)
         if hits:
             entry["steps_to_reached"] = float(np.mean([h[0] for h in hits]))
@@ -357,6 +368,20 @@ def _previous(path: Path) -> dict | None:
         return None
 
 
+def _evaluated(path: Path) -> dict:
+    """Run directory: the cell (status, evaluation, steps to REACHED) of every evaluated cell of the
+    table's earlier record at `path`, on whatever device it was measured."""
+    try:
+        cells = json.loads(path.read_text())["cells"]
+        return {
+            c["run_dir"]: {k: c[k] for k in ("status", "evaluation", "reached_at") if k in c}
+            for c in cells
+            if c.get("evaluation") is not None
+        }
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return {}
+
+
 def _seconds(record: dict | None, cells: list[str]) -> dict | None:
     """The phases' seconds of the program of exactly these cells in an earlier record of this table."""
     for g in (record or {}).get("groups", []):
@@ -393,9 +418,9 @@ def plan_lines(todo: list[Cell], built: list, previous: dict | None) -> list[str
 def _check_output(path: Path, root: Path, overwrite: bool, table: str) -> None:
     """The table's files (`path`, the JSON, and the `.md` and `_curves.png` beside it) are replaced only
     when the JSON is this table's own (it names the table, and every cell it lists lies under this
-    table's and scale's run root, and holds its run unless still pending: a continuation, or another row
-    of the same table) or with `overwrite=true`; a `.md` or figure of that name without the table's JSON
-    is a user's."""
+    table's and scale's run root, and holds its run unless still pending or evaluated: a continuation,
+    or another row of the same table) or with `overwrite=true`; a `.md` or figure of that name without
+    the table's JSON is a user's."""
     if overwrite:
         return
     beside = [path.with_suffix(".md"), path.with_name(f"{path.stem}_curves.png")]
@@ -409,16 +434,18 @@ def _check_output(path: Path, root: Path, overwrite: bool, table: str) -> None:
         return
     try:
         record = json.loads(path.read_text())
-        listed = (
-            [(Path(c["run_dir"]), c.get("status") != "pending") for c in record["cells"]]
-            if record.get("table") == table
-            else None
-        )
+        listed = [(Path(c["run_dir"]), _ran_here(c)) for c in record["cells"]] if record.get("table") == table else None
     except (ValueError, TypeError, KeyError, AttributeError):
         listed = None
     if listed is None or not all(d.is_relative_to(root) and (d.is_dir() or not ran) for d, ran in listed):
         held = ", ".join(str(p) for p in [path, *beside] if p.exists())
         raise UsageError(f"{held} exist(s) and are not this table's own; pass overwrite=true to replace, or out=DIR")
+
+
+def _ran_here(cell: dict) -> bool:
+    """Whether a table's cell must have its run directory here: it trained and was not evaluated
+    (an evaluated cell may have been evaluated on another machine)."""
+    return cell.get("status") != "pending" and cell.get("evaluation") is None
 
 
 def _file_name(table: str, scale: str) -> str:
@@ -439,7 +466,8 @@ class Table:
     settings: dict  # the protocol's sizes at this scale
     planners: tuple
     built: list  # `driver.build`: (cell indices, Program) of every program
-    previous: dict | None  # the record an earlier call wrote
+    previous: dict | None  # the record an earlier call wrote on this device
+    evaluated: dict  # run directory: the cell an earlier record holds evaluated, whatever its machine
     record: dict = dataclasses.field(default_factory=dict)
     rows: list[dict] = dataclasses.field(default_factory=list)
     finished: list[bool] = dataclasses.field(default_factory=list)
@@ -469,9 +497,11 @@ class Table:
             evaluation.EvaluateArgs(run=Path("."), planners=(), **settings)
         except (TypeError, ValueError) as e:
             raise UsageError(f"table {name}, scale {args.scale}: evaluate: {e}") from None
-        previous = _previous(Path(args.out) / f"{_file_name(name, args.scale)}.json")
+        path = Path(args.out) / f"{_file_name(name, args.scale)}.json"
+        previous, evaluated = _previous(path), {} if args.overwrite else _evaluated(path)
         built = cli.interruptible(driver.build, [c.cfg for c in todo])  # every program's env and learner, once
-        return cls(args, console, spec, name, todo, settings, tuple(spec.get("planners", ())), built, previous)
+        planners = tuple(spec.get("planners", ()))
+        return cls(args, console, spec, name, todo, settings, planners, built, previous, evaluated)
 
     def plan_text(self) -> str:
         return f"table {self.name} ({self.args.scale}): " + "\n".join(plan_lines(self.todo, self.built, self.previous))
@@ -508,18 +538,22 @@ class Table:
         ]
         learner_of = {i: p.learner for index, p in self.built for i in index}
         self.finished = [_finished(c, learner_of[i]) for i, c in enumerate(self.todo)]
-        for r, c, done in zip(self.rows, self.todo, self.finished, strict=True):
-            if done and runs.RunDir(c.cfg.run_dir).evaluation.is_file():
-                r["status"], r["evaluation"] = (
-                    "evaluated",
-                    _brief(json.loads(runs.RunDir(c.cfg.run_dir).evaluation.read_text())),
-                )
+        for i, (r, c) in enumerate(zip(self.rows, self.todo, strict=True)):
+            where = runs.RunDir(c.cfg.run_dir)
+            if self.finished[i] and where.evaluation.is_file():
+                r["status"], r["evaluation"] = "evaluated", _brief(json.loads(where.evaluation.read_text()))
+            elif not where.path.exists() and r["run_dir"] in self.evaluated:  # evaluated on another machine
+                r.update(self.evaluated[r["run_dir"]])
+                self.finished[i] = True
         self.write()
         self.console.print(self.plan_text(), highlight=False)
 
     def write(self) -> None:
         if not self.writer:
             return
+        for r in self.rows:  # kept in the record, for a machine that will not have the run directory
+            if r.get("evaluation") is not None and runs.RunDir(r["run_dir"]).metrics.is_file():
+                r["reached_at"] = _reached(Path(r["run_dir"]))
         self.record["cells"], self.record["rows"] = self.rows, _aggregate(self.rows, self.spec.get("paper"), self.todo)
         self.record["peak_gpu_memory_bytes"] = _peak_memory()
         (self.out / f"{self.file}.json").write_text(json.dumps(self.record, indent=2) + "\n")

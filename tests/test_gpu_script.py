@@ -165,3 +165,25 @@ def test_status_counts_the_checkouts_figures_a_gpu_measured_lately(tmp_path):
     assert status(tmp_path, GPU_FRESH_DAYS="10")["next"] == "compile"  # still the CPU's
     (shipped / "grid_vi.json").write_text(json.dumps({"date": long_ago, "device": gpu}))
     assert status(tmp_path, GPU_FRESH_DAYS="10")["next"] == "safety"
+    # a table's cells do not age: a GPU's whole table of long ago is done, one it left unfinished is not
+    table = {"date": long_ago, "device": gpu, "cells": [{"evaluation": {"rho_find": 1.0}}]}
+    (shipped / "safety.json").write_text(json.dumps(table))
+    assert status(tmp_path, GPU_FRESH_DAYS="10")["safety/safety.json"].endswith("1/1 cells evaluated (the checkout's)")
+    (shipped / "safety.json").write_text(json.dumps({**table, "cells": [*table["cells"], {"status": "pending"}]}))
+    assert status(tmp_path, GPU_FRESH_DAYS="10")["next"] == "safety"
+
+
+def test_a_table_a_gpu_left_unfinished_goes_on_from_the_checkouts_json(tmp_path):
+    """A fresh machine's state has no table: the checkout's JSON of a GPU that did not finish it is
+    copied into the state (its evaluated cells kept by `reproduce`); a finished one, or a CPU's, is not."""
+    shipped = tmp_path / "shipped"
+    shipped.mkdir()
+    cells = [{"evaluation": {"rho_find": 1.0}}, {"status": "pending"}]
+    for device, cells_of, copied in (("cpu", cells, False), ("gpu", cells[:1], False), ("gpu", cells, True)):
+        state = tmp_path / "state" / "results" / "smoothness_smoke.json"
+        state.unlink(missing_ok=True)
+        (shipped / "smoothness_smoke.json").write_text(json.dumps({"device": {"platform": device}, "cells": cells_of}))
+        done = gpu_sh(tmp_path, "smoothness", GPU_DRY="1")
+        assert done.returncode == 0, done.stderr
+        assert state.is_file() == copied and ("going on from" in done.stdout) == copied, done.stdout
+        assert "== would run: python -m mjxrl.reproduce table=smoothness scale=smoke" in done.stdout

@@ -4,6 +4,7 @@ bad input in any cell fails before anything runs."""
 
 import csv
 import json
+import shutil
 
 import pytest
 import yaml
@@ -84,16 +85,18 @@ def _same_evaluation(a: dict, b: dict) -> None:
 
 
 @pytest.mark.slow
-def test_a_table_in_one_program_stops_continues_and_ends_as_its_cells_alone(
-    tiny_panda_run, tmp_path, capsys, monkeypatch
-):
+def test_a_table_in_one_program_stops_continues_and_ends_as_its_cells_alone(optimized, tmp_path, capsys, monkeypatch):
     """Two cells (max_speed and reward traced) in one program, stopped by time_limit after the first
-    chunk, continued by the same command: the cell with the defaults ends as tiny_panda_run (the same
-    config, trained alone by `driver.train`) ends. Both cells are evaluated as lanes of one call, with
-    the figures each gets evaluated alone; the planners' paths are solved once per configuration set
-    and read back."""
+    chunk, continued by the same command: the cell with the defaults ends as the same config trained
+    alone by `driver.train` ends. Both cells are evaluated as lanes of one call, with the figures each
+    gets evaluated alone; the planners' paths are solved once per configuration set and read back.
+    At full optimisation, as the commands compile: at XLA's lowest level the lane of max_speed 0.3 of
+    this program turns non-finite on some CPUs (an AMD EPYC, jax 0.10.2), while at the full level the
+    same program gives that cell's run alone to float32 rounding."""
     from mjxrl import evaluation, reproduction, smoothness
+    from tests.conftest import _train
 
+    tiny_panda_run = _train(tmp_path / "alone", TINY_PANDA)
     train = ", ".join([*TINY_PANDA[2:], "checkpoint_every=1"])
     path = tmp_path / "tiny.yaml"
     path.write_text(TABLE.format(train=train))
@@ -136,6 +139,11 @@ def test_a_table_in_one_program_stops_continues_and_ends_as_its_cells_alone(
     assert (tmp_path / "out" / "tiny_smoke_curves.png").stat().st_size > 10_000
     again = reproduction.reproduce(reproduction.ReproduceArgs(**args))  # nothing left to do: read back
     assert again["rows"] == record["rows"]
+    shutil.move(ours, tmp_path / "away")  # the JSON came back from another machine; this cell's run did not
+    carried = reproduction.reproduce(reproduction.ReproduceArgs(**args))
+    assert not ours.exists(), "a cell the JSON holds evaluated is not trained again"
+    assert carried["cells"] == record["cells"] and carried["rows"] == record["rows"]
+    shutil.move(tmp_path / "away", ours)
     plans = tmp_path / "runs" / "tiny" / "smoke" / "plans"
     assert len(list(plans.glob("rrt_*.npz"))) == 2, "two speeds, two sets of start configurations, each solved once"
 
@@ -199,6 +207,29 @@ def test_reproduce_refuses_bad_input_in_one_line(tmp_path, capsys):
     assert reproduce.main(["table=primitives", "rows=no_payload,heavy"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["error: table primitives (gpu) has no row 'heavy'; its rows: no_payload, payload, conditioned"], err
+
+
+def test_algo_rows_trains_an_algorithm_on_the_rows_it_names_and_refuses_others(tmp_path):
+    from mjxrl import reproduction
+    from mjxrl.errors import UsageError
+
+    table = yaml.safe_load(TABLE.format(train="algo.num_envs=4"))
+    table["algos"] = ["sac", "td3"]
+    table["scales"]["smoke"]["algo_rows"] = {"td3": ["other"]}
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(table))
+    assert reproduction.load_table(str(path)) == table
+    cells = reproduction.cells(table, "tiny", "smoke", tmp_path)
+    assert [(c.algo, c.row) for c in cells] == [("sac", "ours"), ("sac", "other"), ("td3", "other")]
+    assert cells[2].cfg.env.reward == "cartes"
+    for bad, named in (({"ppo": ["ours"]}, "'ppo'"), ({"td3": ["nope"]}, "'nope'")):
+        table["scales"]["smoke"]["algo_rows"] = bad
+        with pytest.raises(UsageError, match=f"algo_rows names {named}, not one of its algos or rows"):
+            reproduction.cells(table, "tiny", "smoke", tmp_path)
+    table["scales"]["smoke"]["algo_rows"] = {"td3": "other"}
+    path.write_text(yaml.safe_dump(table))
+    with pytest.raises(UsageError, match="scales.smoke.algo_rows must be a mapping of algorithms to lists of row"):
+        reproduction.load_table(str(path))
 
 
 def test_the_shipped_tables_load_and_group_as_their_comments_say(tmp_path):
@@ -333,8 +364,10 @@ def test_a_table_of_pending_cells_is_continued_and_a_foreign_one_refused(tmp_pat
         reproduction._check_output(path, root, False, "tiny")
 
     check([{"run_dir": str(root / "a"), "status": "evaluated"}, {"run_dir": str(root / "b"), "status": "pending"}])
+    check([{"run_dir": str(root / "c"), "status": "evaluated", "evaluation": {"rho_find": 1.0}}])  # another machine's
     for bad in (
         [{"run_dir": str(root / "b"), "status": "stopped"}],
+        [{"run_dir": str(root / "b"), "status": "evaluated"}],  # said evaluated, with no evaluation and no run
         [{"run_dir": str(tmp_path / "elsewhere"), "status": "pending"}],
     ):
         with pytest.raises(UsageError, match="not this table's own"):
