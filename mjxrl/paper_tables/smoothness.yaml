@@ -31,16 +31,45 @@ scales:
       td3: *off
       ddpg: *off
     evaluate: {n_configs: 500, repeats: 10, safety_configs: 1000, batch: 5000}
-  cpu:                            # about an hour on two cores: SAC, the four rewards at max_speed 0.2, one seed
-    train: [algo.num_envs=16, algo.total_steps=100000, algo.num_chunks=5, eval_episodes=64]
-    evaluate: {n_configs: 50, repeats: 2, safety_configs: 50, batch: 1000}
-    algos: [sac]
+  cpu:                            # under an hour on two cores: SAC at every reward and speed (the thesis' rows and
+                                  # the same with our progress shaping, `_shaped`), PPO, TD3 and DDPG at const 0.2
+    train: [network=thesis, eval_episodes=64]
+    algo_train:
+      ppo: [algo.num_envs=64, algo.total_steps=1500000, algo.num_chunks=15]
+      sac: &off_cpu [algo.num_envs=32, algo.total_steps=250000, algo.num_chunks=10]
+      td3: *off_cpu
+      ddpg: *off_cpu
+    evaluate: {n_configs: 200, repeats: 5, safety_configs: 50, batch: 1000}
     seeds: [0]
     rows:
+      const_0.1: [env.reward=const, env.max_speed=0.1]
+      joint_0.1: [env.reward=joint, env.max_speed=0.1]
+      cartes_0.1: [env.reward=cartes, env.max_speed=0.1]
+      orient_0.1: [env.reward=orient, env.max_speed=0.1]
       const_0.2: [env.reward=const, env.max_speed=0.2]
       joint_0.2: [env.reward=joint, env.max_speed=0.2]
       cartes_0.2: [env.reward=cartes, env.max_speed=0.2]
       orient_0.2: [env.reward=orient, env.max_speed=0.2]
+      const_1.0: [env.reward=const, env.max_speed=1.0]
+      joint_1.0: [env.reward=joint, env.max_speed=1.0]
+      cartes_1.0: [env.reward=cartes, env.max_speed=1.0]
+      orient_1.0: [env.reward=orient, env.max_speed=1.0]
+      const_0.1_shaped: [env.reward=const, env.max_speed=0.1, env.shaping=10]
+      joint_0.1_shaped: [env.reward=joint, env.max_speed=0.1, env.shaping=10]
+      cartes_0.1_shaped: [env.reward=cartes, env.max_speed=0.1, env.shaping=10]
+      orient_0.1_shaped: [env.reward=orient, env.max_speed=0.1, env.shaping=10]
+      const_0.2_shaped: [env.reward=const, env.max_speed=0.2, env.shaping=10]
+      joint_0.2_shaped: [env.reward=joint, env.max_speed=0.2, env.shaping=10]
+      cartes_0.2_shaped: [env.reward=cartes, env.max_speed=0.2, env.shaping=10]
+      orient_0.2_shaped: [env.reward=orient, env.max_speed=0.2, env.shaping=10]
+      const_1.0_shaped: [env.reward=const, env.max_speed=1.0, env.shaping=10]
+      joint_1.0_shaped: [env.reward=joint, env.max_speed=1.0, env.shaping=10]
+      cartes_1.0_shaped: [env.reward=cartes, env.max_speed=1.0, env.shaping=10]
+      orient_1.0_shaped: [env.reward=orient, env.max_speed=1.0, env.shaping=10]
+    algo_rows:
+      ppo: [const_0.2, const_0.2_shaped]
+      td3: [const_0.2, const_0.2_shaped]
+      ddpg: [const_0.2, const_0.2_shaped]
   smoke:
     train: [algo.num_envs=4, algo.total_steps=200, algo.num_chunks=2, algo.learning_starts=0, algo.batch_size=16,
             algo.buffer_size=400, algo.grad_updates_per_step=1, eval_episodes=4]
