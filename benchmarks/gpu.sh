@@ -81,7 +81,12 @@ PY
   fi
   local stop=$(( $(left) - 90 ))  # a chunk boundary, then its save, the evaluation of what finished, the tables
   (( stop < 30 )) && stop=30
+  # the table's files go to $OUT as they are written (atomically), so a call the device cuts short
+  # still returns every cell evaluated before it
+  ( while sleep 15; do publish "$1$suffix.json" "$1$suffix.md"; done ) &
+  local watcher=$!
   step "$(left)" python -m mjxrl.reproduce "table=$1" "scale=$scale" "runs=$runs" "out=$results" "time_limit=$stop"
+  kill "$watcher" 2>/dev/null; wait "$watcher" 2>/dev/null
   publish "$1$suffix.json" "$1$suffix.md" "$1${suffix}_curves.png"
 }
 
