@@ -38,16 +38,18 @@ def required(help_default: str = "") -> Any:
 
 
 def field_help(cls: type) -> dict[str, str]:
-    """{field: its trailing `# comment`} from the source of the dataclass `cls` (empty if none)."""
-    try:
-        source = inspect.getsource(cls)
-    except (OSError, TypeError):
-        return {}
+    """{field: its trailing `# comment`} from the source of the dataclass `cls` and of the dataclasses it
+    extends (empty if none)."""
     out = {}
-    for line in source.splitlines():
-        m = re.match(r"\s+(\w+)\s*:[^#=]+(?:=[^#]*)?#\s*(.*)$", line)
-        if m:
-            out[m.group(1)] = m.group(2).strip()
+    for klass in reversed([k for k in getattr(cls, "__mro__", (cls,)) if dataclasses.is_dataclass(k)]):
+        try:
+            source = inspect.getsource(klass)
+        except (OSError, TypeError):
+            continue
+        for line in source.splitlines():
+            m = re.match(r"\s+(\w+)\s*:[^#=]+(?:=[^#]*)?#\s*(.*)$", line)
+            if m:
+                out[m.group(1)] = m.group(2).strip()
     return out
 
 
@@ -222,10 +224,10 @@ def _shown(f: dataclasses.Field, default: Any) -> str:
 
 
 def keys_table(cls: type, prefix: str = "", instance: Any = None) -> list[str]:
-    """One line per field of `cls`: `prefix.key=default   comment`."""
+    """One line per field of `cls`: `prefix.key=default   comment`, the required ones first."""
     notes = field_help(cls)
     lines = []
-    for f in dataclasses.fields(cls):
+    for f in sorted(dataclasses.fields(cls), key=lambda f: f.default is not REQUIRED):
         default = getattr(instance, f.name) if instance is not None else f.default
         if default is dataclasses.MISSING:
             default = f.default_factory() if f.default_factory is not dataclasses.MISSING else REQUIRED

@@ -11,15 +11,23 @@ MUJOCO_GL=egl or osmesa).
     python -m mjxrl.evaluate run=DIR n_configs=100 repeats=2 planners=none video=true
 """
 
+import dataclasses
 import sys
 from pathlib import Path
 
 from rich.console import Console
 
 from mjxrl import cli, report, runs, runtime
-from mjxrl.evaluation import EvaluateArgs, check_video, describe, evaluate_run, stages
+from mjxrl.evaluation import Settings, check_video, describe, evaluate_run, stages
 from mjxrl.progress import Progress, Rates
 from planners.sampling import PlannerConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class EvaluateArgs(Settings):
+    run: Path = cli.required("DIR")  # a run directory written by python -m mjxrl.train
+    out: Path | None = None  # the evaluation's JSON (default DIR/evaluation.json; .md beside)
+    overwrite: bool = False  # replace an existing evaluation file
 
 
 def _output(args: EvaluateArgs) -> Path:
@@ -43,7 +51,8 @@ def _main(argv: list[str]) -> int:
     console.print(f"evaluating {args.run}: {describe(args, cfg.env_name, said)} ...", highlight=False, soft_wrap=True)
     progress = Progress(each)
     try:
-        result = cli.interruptible(evaluate_run, args, sections["planner"], progress)
+        settings = Settings(**{f.name: getattr(args, f.name) for f in dataclasses.fields(Settings)})
+        result = cli.interruptible(evaluate_run, args.run, settings, sections["planner"], progress)
     finally:
         progress.close()
     rates.record(progress.finished)

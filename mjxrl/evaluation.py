@@ -1,5 +1,10 @@
-"""Evaluating a trained run by its env's protocol (`EvaluateArgs` sets the sizes): the library of
-`python -m mjxrl.evaluate` and of `reproduce`.
+"""Evaluating a trained run by its env's protocol (`Settings` sets the sizes): the library of
+`python -m mjxrl.evaluate` and of `reproduce`; it prints nothing.
+
+    from mjxrl import evaluation, runtime
+    runtime.configure()
+    result = evaluation.evaluate_run("outputs/DATE/TIME", evaluation.Settings(n_configs=50, repeats=2))
+    result["rho_find"], result["smoothness"]["rho_joint"]
 
 The protocol is the one registered with the run's env (`mjxrl.registry`):
 - Panda envs, the thesis' (`envs/panda/evaluation.py`): rho_find over n_configs configurations x
@@ -20,7 +25,8 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 
-from mjxrl import cli, program, runs, smoothness, video
+from mjxrl import program, runs, smoothness, video
+from mjxrl.errors import UsageError
 from mjxrl.progress import Rates
 from mjxrl.registry import ENVS
 from planners.sampling import PLANNERS, PlannerConfig, batches
@@ -28,8 +34,10 @@ from robots.omni import PRIMITIVES
 
 
 @dataclasses.dataclass(frozen=True)
-class EvaluateArgs:
-    run: Path = cli.required("DIR")  # a run directory written by python -m mjxrl.train
+class Settings:
+    """What an evaluation does besides the run it evaluates: its protocol's sizes, the planners of the
+    smoothness comparison, videos (`python -m mjxrl.evaluate` takes them as its keys)."""
+
     seed: int | None = None  # configurations and start offsets (default: the run's eval_seed)
     seed_index: int = 0  # which seed of a seeds=K run
     n_configs: int = 500  # Panda: configurations of rho_find (thesis: 500)
@@ -41,8 +49,6 @@ class EvaluateArgs:
     video: bool = False  # render video_episodes GIFs into DIR/videos/
     video_episodes: int = 2
     plan_memory_gb: float | None = None  # GB a planning call may use (default: 4 on a CPU, half a GPU's memory)
-    out: Path | None = None  # the evaluation's JSON (default DIR/evaluation.json; .md beside)
-    overwrite: bool = False  # replace an existing evaluation file
 
     def __post_init__(self):
         for name in ("n_configs", "repeats", "safety_configs", "batch", "runs", "video_episodes"):
@@ -55,7 +61,7 @@ class EvaluateArgs:
             raise ValueError(f"planners must be 'none' or some of {', '.join(PLANNERS)}, got {unknown[0]!r}")
 
 
-def stages(args: EvaluateArgs, env_name: str) -> list[tuple[str, int]]:
+def stages(args: Settings, env_name: str) -> list[tuple[str, int]]:
     """The stages an evaluation of a run of `env_name` goes through, with their units (episodes,
     planning problems): the names its progress lines and `mjxrl.progress.Rates` use."""
     entry = ENVS.get(env_name)
@@ -69,7 +75,7 @@ def stages(args: EvaluateArgs, env_name: str) -> list[tuple[str, int]]:
     return [("episodes", args.runs)]
 
 
-def describe(args: EvaluateArgs, env_name: str, said: str | None = None) -> str:
+def describe(args: Settings, env_name: str, said: str | None = None) -> str:
     """What an evaluation of a run of `env_name` will do and roughly what it costs, said before it starts
     (it can take minutes): its work, the time `said` (`mjxrl.progress.Rates.forecast`), the memory."""
     entry = ENVS.get(env_name)
@@ -90,23 +96,30 @@ def describe(args: EvaluateArgs, env_name: str, said: str | None = None) -> str:
 
 
 def evaluate_run(
-    args: EvaluateArgs, planner: PlannerConfig | None = None, progress=None, plans: Path | None = None
+    run: Path | str,
+    settings: Settings | None = None,
+    planner: PlannerConfig | None = None,
+    progress=None,
+    plans: Path | None = None,
 ) -> dict:
-    """The evaluation of the run in `args.run` by its env's protocol (and smoothness, where it applies).
-    `plans`: a directory where the planners' paths are kept and looked up (`smoothness.compare`)."""
+    """The evaluation of the run in the directory `run` by its env's protocol (and smoothness, where it
+    applies), at `settings` (default `Settings()`, the papers' sizes). `progress(stage, done, total)` is
+    called as batches end (`stages` names them); `plans`: a directory where the planners' paths are
+    kept and looked up (`smoothness.compare`)."""
     tick = time.perf_counter()
-    run = runs.load(args.run, args.seed_index)
-    entry = ENVS.get(run.cfg.env_name)
-    settings = dataclasses.replace(args, seed=run.cfg.run.eval_seed if args.seed is None else args.seed)
-    act = run.act()
-    result = _head(args.run, run, entry, settings) | entry.evaluation.evaluate(run.env, act, settings, progress)
-    return _finish(result, run, entry, settings, act, planner, progress, plans, tick)
+    run_dir, settings = Path(run), settings or Settings()
+    loaded = runs.load(run_dir, settings.seed_index)
+    entry = ENVS.get(loaded.cfg.env_name)
+    settings = dataclasses.replace(settings, seed=loaded.cfg.run.eval_seed if settings.seed is None else settings.seed)
+    act = loaded.act()
+    result = _head(run_dir, loaded, entry, settings) | entry.evaluation.evaluate(loaded.env, act, settings, progress)
+    return _finish(result, loaded, entry, settings, act, planner, progress, plans, tick)
 
 
 def evaluate_runs(
-    run_dirs: list[Path], args: EvaluateArgs, planner: PlannerConfig | None = None, progress=None, plans=None
+    run_dirs: list[Path], args: Settings, planner: PlannerConfig | None = None, progress=None, plans=None
 ) -> list[dict]:
-    """`evaluate_run` of every run in `run_dirs` (`args.run` aside), the runs that trained as one program
+    """`evaluate_run` of every run in `run_dirs`, the runs that trained as one program
     (`mjxrl.program.plan`) evaluated as the lanes of one compiled call where their protocol can
     (`Protocol.evaluate_lanes`): the same figures, one compilation and one pass for all of them."""
     loaded = [runs.load(d, args.seed_index) for d in run_dirs]
@@ -117,7 +130,7 @@ def evaluate_runs(
         seeds = {r.cfg.run.eval_seed for r in group}
         if len(group) == 1 or entry.evaluation.evaluate_lanes is None or (args.seed is None and len(seeds) > 1):
             for i in index:
-                out[i] = evaluate_run(dataclasses.replace(args, run=run_dirs[i]), planner, progress, plans)
+                out[i] = evaluate_run(run_dirs[i], args, planner, progress, plans)
             continue
         tick = time.perf_counter()
         env = group[0].env
@@ -167,9 +180,9 @@ def check_video() -> None:
         raise _no_renderer(e) from None
 
 
-def _no_renderer(e: Exception) -> cli.UsageError:
+def _no_renderer(e: Exception) -> UsageError:
     first = str(e).splitlines()[0] if str(e) else ""
-    return cli.UsageError(
+    return UsageError(
         f"video=true could not render ({type(e).__name__}: {first}); "
         "set MUJOCO_GL=egl (or osmesa) with the system's OpenGL libraries"
     )

@@ -21,7 +21,7 @@ def _main(argv: list[str]) -> int:
     runtime.configure()
     args, sections = cli.parse(NavigateArgs, argv, {"grid": grid_vi.GridConfig()})
     cli.writable(args.out, "out", directory=True)
-    result = cli.interruptible(navigation.run, args, sections["grid"])
+    result = cli.interruptible(navigation.run, args, sections["grid"], lambda line: print(line, file=sys.stderr))
     tg, placed = result["time_to_goal_s"], result["obstacles_placed"]
     hidden = ""
     if args.obstacles and min(placed) < args.obstacles:  # a run's first path too short for the count asked

@@ -28,8 +28,8 @@ batched warm-started planner call), and per run the cells, primitives and outcom
 import dataclasses
 import functools
 import json
-import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -442,9 +442,18 @@ def cell_mover(m: maps.Map, env, act, cfg, batch: int, max_primitives: int, radi
     return move
 
 
-def run(args: NavigateArgs, cfg: grid_vi.GridConfig) -> dict:
+def run(args: NavigateArgs, cfg: grid_vi.GridConfig, warn: Callable[[str], None] | None = None) -> dict:
     """Navigate `args.n` runs on `args.map` with the primitives of `args.variant`; the result, also
-    written to `args.out/navigation.json` (with `plot`, `video`: a PNG and a GIF of run 0 beside it)."""
+    written to `args.out/navigation.json` (with `plot`, `video`: a PNG and a GIF of run 0 beside it).
+    It prints nothing: what the input makes doubtful is in the result's `warnings`, and passed to `warn`
+    as soon as it is known (the command prints it there, before the work)."""
+    warnings: list[str] = []
+
+    def said(text: str) -> None:
+        warnings.append(text)
+        if warn is not None:
+            warn(text)
+
     try:
         m = maps.load(args.map)
     except maps.MapError as e:
@@ -457,14 +466,13 @@ def run(args: NavigateArgs, cfg: grid_vi.GridConfig) -> dict:
         env, act, source = lib.env, lib.act, f"library variant {args.variant}"
     payload = parse_payload(args.payload) if args.payload is not None else None
     if payload is not None and (warning := payload_warning(env, payload)):
-        print(warning, file=sys.stderr)
+        said(warning)
     starts, goals, hidden = draw_runs(m, args, cfg)
     placed = hidden.reshape(len(hidden), -1).sum(axis=1)
     if placed.max() < args.obstacles:  # no run has the count asked (some runs short of it: the summary says)
-        print(
+        said(
             f"warning: obstacles={args.obstacles} but only {placed.min()}-{placed.max()} fit a run's first path "
-            "where the goal stays reachable; navigation.json records the count placed",
-            file=sys.stderr,
+            "where the goal stays reachable; navigation.json records the count placed"
         )
     tick = time.perf_counter()
     result = navigate(
@@ -490,6 +498,7 @@ def run(args: NavigateArgs, cfg: grid_vi.GridConfig) -> dict:
         obstacles_per_run=args.obstacles,
         obstacles_placed=placed.tolist(),
         grid=dataclasses.asdict(cfg),
+        warnings=warnings,
     )
     out = args.out
     out.mkdir(parents=True, exist_ok=True)

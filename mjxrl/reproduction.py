@@ -21,6 +21,7 @@ is not trained again, so a table too long for one machine's time is filled over 
 import dataclasses
 import functools
 import json
+import os
 import shutil
 import time
 from pathlib import Path
@@ -338,7 +339,7 @@ def _evaluate(cells: list[Cell], rows: list[dict], planners: tuple, settings: di
     the planners' paths kept in `plans` for every other cell and a continued table. Over several
     processes each evaluates every P-th cell on its own devices and writes their files; once all
     have, every process reads every cell's evaluation back."""
-    e_args = evaluation.EvaluateArgs(run=Path("."), planners=planners, **settings)
+    e_args = evaluation.Settings(planners=planners, **settings)
     mine = cells[jax.process_index() :: jax.process_count()]
     results = []
     if mine:
@@ -494,7 +495,7 @@ class Table:
         todo = cells(spec, name, args.scale, args.runs, args.rows, args.devices)
         settings = spec["scales"][args.scale].get("evaluate", {})
         try:
-            evaluation.EvaluateArgs(run=Path("."), planners=(), **settings)
+            evaluation.Settings(planners=(), **settings)
         except (TypeError, ValueError) as e:
             raise UsageError(f"table {name}, scale {args.scale}: evaluate: {e}") from None
         path = Path(args.out) / f"{_file_name(name, args.scale)}.json"
@@ -556,8 +557,14 @@ class Table:
                 r["reached_at"] = _reached(Path(r["run_dir"]))
         self.record["cells"], self.record["rows"] = self.rows, _aggregate(self.rows, self.spec.get("paper"), self.todo)
         self.record["peak_gpu_memory_bytes"] = _peak_memory()
-        (self.out / f"{self.file}.json").write_text(json.dumps(self.record, indent=2) + "\n")
-        (self.out / f"{self.file}.md").write_text(_markdown(self.record))
+        # whole or not at all: a machine killed mid-write, or a copy taken while it runs, never holds half a record
+        for path, text in (
+            (f"{self.file}.json", json.dumps(self.record, indent=2) + "\n"),
+            (f"{self.file}.md", _markdown(self.record)),
+        ):
+            tmp = self.out / f".{path}.tmp"
+            tmp.write_text(text)
+            os.replace(tmp, self.out / path)
 
     def _evaluate(self, index: list[int]) -> None:
         todo, rows = [self.todo[i] for i in index], [self.rows[i] for i in index]

@@ -183,16 +183,16 @@ def _bad_values(annotation) -> list[str]:
 
 def _commands():
     """(command, spec, sections, words it needs) of every command but `train`, from the doors' own parse."""
-    from mjxrl import evaluation, export, navigation, planning, plot, reproduction
+    from mjxrl import evaluate, export, navigation, plan, plot, reproduction
     from planners import grid_vi
     from planners.sampling import PlannerConfig
 
     return [
-        ("evaluate", evaluation.EvaluateArgs, {"planner": PlannerConfig()}),
+        ("evaluate", evaluate.EvaluateArgs, {"planner": PlannerConfig()}),
         ("export", export.ExportArgs, {}),
         ("navigate", navigation.NavigateArgs, {"grid": grid_vi.GridConfig()}),
-        ("plan grid", planning.GridArgs, {"grid": grid_vi.GridConfig()}),
-        ("plan panda", planning.PandaArgs, {"planner": PlannerConfig()}),
+        ("plan grid", plan.GridArgs, {"grid": grid_vi.GridConfig()}),
+        ("plan panda", plan.PandaArgs, {"planner": PlannerConfig()}),
         ("plot", plot.PlotArgs, {}),
         ("reproduce", reproduction.ReproduceArgs, {}),
     ]

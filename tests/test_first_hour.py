@@ -283,7 +283,7 @@ def test_small_evaluations_do_not_throw_the_default_evaluations_forecast(tmp_pat
         "rrt planning": [[4, 32.47], [8, 29.985]],
     }
     (tmp_path / "rates.json").write_text(json.dumps({progress.device_kind(): small}))
-    default = evaluation.stages(evaluation.EvaluateArgs(run=Path(".")), "panda")
+    default = evaluation.stages(evaluation.Settings(), "panda")
     assert dict(default) == {
         "rho_find episodes": 5000,
         "rho_collide episodes": 1000,
@@ -380,6 +380,19 @@ def test_every_example_in_plan_help_parses(capsys):
             else (plan.GridArgs, {"grid": grid_vi.GridConfig()})
         )
         cli.parse(spec, words.split(), sections)  # raises on a key that is not this family's
+
+
+def test_the_readmes_python_snippet_evaluates_a_run_and_plans_a_batch(tiny_panda_run, capsys):
+    """The README's "In Python" code, as written, on a run of the suite: the library prints nothing
+    of its own, the figures are the evaluation's and the planners' (fractions, a path from the start)."""
+    readme = (ROOT / "README.md").read_text()
+    code = re.search(r"### In Python\n.*?```python\n(.*?)```", readme, re.S).group(1)
+    assert '"outputs/DATE/TIME"' in code
+    exec(compile(code.replace('"outputs/DATE/TIME"', repr(str(tiny_panda_run))), "README.md", "exec"), {})
+    out, err = capsys.readouterr()
+    evaluated, planned = [line.split(" ", 2) for line in out.strip().splitlines()]
+    assert all(0.0 <= float(x) <= 1.0 for x in evaluated[:2]) and err == ""
+    assert 0.0 <= float(planned[0]) <= 1.0 and planned[1].startswith("[[")
 
 
 def test_no_command_the_docs_suggest_is_missing():

@@ -153,7 +153,7 @@ def test_a_table_in_one_program_stops_continues_and_ends_as_its_cells_alone(opti
     monkeypatch.setattr(smoothness.batches, "solve_batches", no_planning)
     for cell in (ours, other):
         settings = dict(n_configs=2, repeats=2, safety_configs=2, batch=8, planners=("rrt",))
-        alone = evaluation.evaluate_run(evaluation.EvaluateArgs(run=cell, **settings), plans=plans)
+        alone = evaluation.evaluate_run(cell, evaluation.Settings(**settings), plans=plans)
         lane = json.loads((cell / "evaluation.json").read_text())
         for k in ("rho_find", "rho_collide", "configs_found", "mean_jd_success", "mean_cd_success", "reward"):
             assert lane[k] == (
