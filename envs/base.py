@@ -27,6 +27,7 @@ problems are registered with the env (`mjxrl.registry.ENVS.register`), not asked
 """
 
 import copy
+import dataclasses
 from typing import Any, NamedTuple
 
 import jax
@@ -198,19 +199,43 @@ class Task(Env):
 
 
 class Protocol(NamedTuple):
-    """An env's evaluation protocol, registered with it (`mjxrl.registry.ENVS.register(evaluation=)`).
+    """An env's evaluation protocol, registered with it (`mjxrl.registry.ENVS.register(evaluation=)`):
+    everything the app knows of it is declared here (the app compares no protocol's name).
 
-    evaluate:     (env, act, settings, progress) -> dict of JSON figures; `act(obs [B, D]) -> [B, A]`
-                  is the deterministic policy, `settings` the evaluate command's keys (seed, runs, ...),
-                  `progress(stage, done, total)` a callback for long work (may be None): done 0 before a
-                  stage's first batch, then after each.
-    video_starts: (env, settings, k) -> a batched State of `k` episodes to render.
-    evaluate_lanes: optional, (env, policy, states, values, settings, progress) -> one `evaluate` dict
-                  per lane: the cells of one program at once, `policy(state, obs)` with `states` and
-                  the traced `values` stacked over the lanes (`mjxrl.evaluation.evaluate_runs`).
+    name:         what results and tables call it ("safety", "primitives", "episodes").
+    sizes:        a frozen dataclass of its own sizes, defaults the paper's (the `protocol.*` keys of
+                  `python -m mjxrl.evaluate`, the `protocol:` mapping of a table file).
+    evaluate:     (env, act, sizes, seed, progress) -> dict of JSON figures; `act(obs [B, D]) -> [B, A]`
+                  is the deterministic policy, `seed` draws its configurations, `progress(stage, done,
+                  total)` a callback for long work (may be None): done 0 before a stage's first batch,
+                  then after each.
+    video_starts: (env, sizes, seed, k) -> a batched State of `k` episodes to render.
+    stages:       (env config, sizes) -> [(stage, units)]: the stages `evaluate` reports, sized before
+                  anything is built (the forecast a command says before it starts).
+    priors:       {stage: (fixed seconds, seconds a unit)} on a 2-core CPU, the forecast before a first run.
+    work:         (env config, sizes) -> what an evaluation will do, in words.
+    summary:      (result) -> the one line of figures `evaluate` ends with.
+    evaluate_lanes: optional, (env, policy, states, values, sizes, seed, progress) -> one `evaluate`
+                  dict per lane: the cells of one program at once, `policy(state, obs)` with `states`
+                  and the traced `values` stacked over the lanes (`mjxrl.evaluation.evaluate_runs`).
+    The markdown of its results and the papers' figures beside them are the app's half, registered
+    under the same name (`mjxrl.registry.REPORTS`).
     """
 
     name: str
+    sizes: type
     evaluate: Any
     video_starts: Any
+    stages: Any
+    priors: dict
+    work: Any
+    summary: Any
     evaluate_lanes: Any = None
+
+
+def check_sizes(sizes: Any) -> None:
+    """Every int field of a protocol's `sizes` > 0, or one line naming it."""
+    for f in dataclasses.fields(sizes):
+        value = getattr(sizes, f.name)
+        if isinstance(value, int) and not isinstance(value, bool) and value <= 0:
+            raise ValueError(f"protocol.{f.name} must be > 0, got {value}")

@@ -4,13 +4,14 @@ primitive tables and navigation (training steps through `agents.rollout`, which 
 `policy(obs [B, obs_dim], key) -> action [B, A]`; a deterministic policy ignores the key.
 """
 
+import dataclasses
 from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
 from brax.envs.base import Env, State
 
-from envs.base import Protocol
+from envs.base import Protocol, check_sizes
 
 Policy = Callable[[jax.Array, jax.Array], jax.Array]
 
@@ -58,24 +59,47 @@ def evaluate(env: Env, policy: Policy, key: jax.Array, num_episodes: int) -> dic
     return run(env, policy, state, jax.random.fold_in(key, 1), env.episode_bound)[0]
 
 
-def _generic_evaluate(env, act, settings, progress=None) -> dict:
-    """`settings.runs` fresh episodes from `settings.seed`: the mean of every episode metric."""
+@dataclasses.dataclass(frozen=True)
+class Sizes:
+    """The generic protocol's sizes (`protocol.*` keys)."""
+
+    runs: int = 100  # episodes
+
+    def __post_init__(self):
+        check_sizes(self)
+
+
+def _generic_evaluate(env, act, sizes: Sizes, seed: int, progress=None) -> dict:
+    """`sizes.runs` fresh episodes from `seed`: the mean of every episode metric."""
     if progress is not None:
-        progress("episodes", 0, settings.runs)
+        progress("episodes", 0, sizes.runs)
     final = jax.device_get(
-        jax.jit(lambda k: evaluate(env, lambda obs, _: act(obs), k, settings.runs))(jax.random.PRNGKey(settings.seed))
+        jax.jit(lambda k: evaluate(env, lambda obs, _: act(obs), k, sizes.runs))(jax.random.PRNGKey(seed))
     )
     if progress is not None:
-        progress("episodes", settings.runs, settings.runs)
-    out = {"episodes": settings.runs, **{f"mean_{k}": float(jnp.mean(v)) for k, v in final.items()}}
+        progress("episodes", sizes.runs, sizes.runs)
+    out = {"episodes": sizes.runs, **{f"mean_{k}": float(jnp.mean(v)) for k, v in final.items()}}
     if "success" in final:
         out["success_rate"] = float(jnp.mean(final["success"] > 0))
     return out
 
 
-def _generic_starts(env, settings, k: int):
-    return jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(settings.seed), k))
+def _generic_starts(env, sizes: Sizes, seed: int, k: int):
+    return jax.vmap(env.reset)(jax.random.split(jax.random.PRNGKey(seed), k))
+
+
+def _generic_summary(result: dict) -> str:
+    return f"mean return {result.get('mean_return', float('nan')):.3f}"
 
 
 # The protocol of an env that registers none: episodes and the means of their metrics.
-GENERIC = Protocol("episodes", _generic_evaluate, _generic_starts)
+GENERIC = Protocol(
+    "episodes",
+    Sizes,
+    _generic_evaluate,
+    _generic_starts,
+    lambda config, sizes: [("episodes", sizes.runs)],
+    {},
+    lambda config, sizes: f"{sizes.runs} episodes",
+    _generic_summary,
+)

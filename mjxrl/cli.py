@@ -26,15 +26,8 @@ from pathlib import Path
 from typing import Any
 
 import mjxrl
-from mjxrl.errors import RESUME_HINT, Interrupted, UsageError  # noqa: F401 (the doors' names for them)
+from mjxrl.errors import REQUIRED, RESUME_HINT, Interrupted, UsageError, parse_cell, required  # noqa: F401 (the doors' names)
 from mjxrl.supervise import peer_failed, supervise
-
-REQUIRED = object()  # the default of a key that must be given
-
-
-def required(help_default: str = "") -> Any:
-    """A dataclass field without default: `parse` refuses a command line that omits it."""
-    return dataclasses.field(default=REQUIRED, metadata={"shown": help_default})
 
 
 def field_help(cls: type) -> dict[str, str]:
@@ -153,10 +146,12 @@ def parse(spec: type, argv: list[str], sections: dict[str, Any] | None = None) -
     """(spec instance, {section: instance}) of `key=value` words.
 
     `sections` maps a prefix to the default instance of its dataclass: `planner.nodes=512` sets the
-    field `nodes` of `sections["planner"]`.
+    field `nodes` of `sections["planner"]`. A field of `spec` whose metadata says `section` is no key of its
+    own: it takes the instance of the section of its name.
     """
     sections = sections or {}
     own, parts = {}, {name: {} for name in sections}
+    taken = [f.name for f in dataclasses.fields(spec) if not f.metadata.get("section")]
     for key, value in split(argv):
         head, dot, rest = key.partition(".")
         if dot and head in sections:
@@ -167,17 +162,17 @@ def parse(spec: type, argv: list[str], sections: dict[str, Any] | None = None) -
             raise UsageError(f"{key} is given twice")
         else:
             own[key] = value
-    hints = {f.name for f in dataclasses.fields(spec)}
-    unknown = [k for k in own if k not in hints]
+    unknown = [k for k in own if k not in taken]
     if unknown:
-        allowed = [f.name + "=..." for f in dataclasses.fields(spec)] + [f"{s}.KEY=..." for s in sections]
+        allowed = [name + "=..." for name in taken] + [f"{s}.KEY=..." for s in sections]
         raise UsageError(f"unknown key '{unknown[0]}'; allowed: {', '.join(allowed)}")
     args = build(spec, own)
     built = {}
     for name, default in sections.items():
         current = {f.name: getattr(default, f.name) for f in dataclasses.fields(default)}
         built[name] = build(type(default), {**current, **parts[name]}, f"{name}.")
-    return args, built
+    mine = {f.name: built[f.name] for f in dataclasses.fields(spec) if f.metadata.get("section") and f.name in built}
+    return (dataclasses.replace(args, **mine) if mine else args), built
 
 
 def writable(path: Path | str, key: str, directory: bool = False) -> None:
@@ -203,16 +198,6 @@ def writable(path: Path | str, key: str, directory: bool = False) -> None:
         raise UsageError(f"{key}={path}: cannot write under {folder} ({e.strerror or e})") from None
 
 
-def parse_cell(text: str, key: str) -> tuple[int, int]:
-    """`r,c` as (row, column)."""
-    parts = text.split(",")
-    try:
-        r, c = (int(p) for p in parts)
-    except ValueError:
-        raise UsageError(f"{key} must be two integers 'row,col', got {text!r}") from None
-    return r, c
-
-
 def _shown(f: dataclasses.Field, default: Any) -> str:
     if default is REQUIRED:
         return f.metadata.get("shown") or "(required)"
@@ -223,11 +208,13 @@ def _shown(f: dataclasses.Field, default: Any) -> str:
     return "none" if default is None else str(default)
 
 
-def keys_table(cls: type, prefix: str = "", instance: Any = None) -> list[str]:
-    """One line per field of `cls`: `prefix.key=default   comment`, the required ones first."""
+def keys_table(cls: type, prefix: str = "", instance: Any = None, skip: Any = ()) -> list[str]:
+    """One line per field of `cls` (but those in `skip`): `prefix.key=default   comment`, the required
+    ones first."""
     notes = field_help(cls)
     lines = []
-    for f in sorted(dataclasses.fields(cls), key=lambda f: f.default is not REQUIRED):
+    fields = [f for f in dataclasses.fields(cls) if f.name not in skip]
+    for f in sorted(fields, key=lambda f: f.default is not REQUIRED):
         default = getattr(instance, f.name) if instance is not None else f.default
         if default is dataclasses.MISSING:
             default = f.default_factory() if f.default_factory is not dataclasses.MISSING else REQUIRED
@@ -237,11 +224,17 @@ def keys_table(cls: type, prefix: str = "", instance: Any = None) -> list[str]:
 
 
 def help_text(doc: str, spec: type | None = None, sections: dict[str, Any] | None = None) -> str:
-    """A command's `--help`: its docstring, then every key with its default and comment."""
+    """A command's `--help`: its docstring, then every key with its default and comment (a section given
+    as None is the command's to list)."""
     lines = [inspect.cleandoc(doc), ""]
     if spec is not None:
-        lines += ["Keys:", *keys_table(spec)]
+        lines += [
+            "Keys:",
+            *keys_table(spec, skip=[f.name for f in dataclasses.fields(spec) if f.metadata.get("section")]),
+        ]
     for name, default in (sections or {}).items():
+        if default is None:
+            continue
         lines += ["", f"{name}.KEY ({type(default).__name__}):", *keys_table(type(default), f"{name}.", default)]
     return "\n".join(lines)
 

@@ -1,14 +1,13 @@
 """Evaluate a trained run by its env's protocol: `python -m mjxrl.evaluate run=DIR [key=value ...]`.
 
-The protocol is the one registered with the run's env (`mjxrl.evaluation` says which): the thesis'
-rho_find, rho_collide and smoothness against the planners for the Panda envs, the navigation paper's
-primitive table for omni_primitive, the means of the episode metrics elsewhere. Writes
-DIR/evaluation.json and DIR/evaluation.md (the papers' figures beside ours) and rewrites DIR/report.md;
-video=true renders video_episodes of the evaluation's episodes into DIR/videos/*.gif (needs
-MUJOCO_GL=egl or osmesa).
+The protocol is the one registered with the run's env (`mjxrl.evaluation` says which; its sizes are the
+`protocol.*` keys below): the thesis' rho_find, rho_collide and smoothness against the planners for the
+Panda envs, the navigation paper's primitive table for omni_primitive, the means of the episode metrics
+elsewhere. Writes DIR/evaluation.json and .md (the papers' figures beside ours) and rewrites
+DIR/report.md; video=true renders video_episodes GIFs into DIR/videos/ (needs MUJOCO_GL=egl or osmesa).
 
     python -m mjxrl.evaluate run=outputs/DATE/TIME
-    python -m mjxrl.evaluate run=DIR n_configs=100 repeats=2 planners=none video=true
+    python -m mjxrl.evaluate run=DIR protocol.n_configs=100 protocol.repeats=2 planners=none video=true
 """
 
 import dataclasses
@@ -18,7 +17,7 @@ from pathlib import Path
 from rich.console import Console
 
 from mjxrl import cli, report, runs, runtime
-from mjxrl.evaluation import Settings, check_video, describe, evaluate_run, stages
+from mjxrl.evaluation import Settings, check_video, describe, evaluate_run, priors, protocol, protocols, stages
 from mjxrl.progress import Progress, Rates
 from planners.sampling import PlannerConfig
 
@@ -38,41 +37,53 @@ def _output(args: EvaluateArgs) -> Path:
     return json_path
 
 
+@dataclasses.dataclass(frozen=True)
+class _NoKeys:  # the protocol.* words are parsed alone, once the run's protocol is known
+    pass
+
+
 def _main(argv: list[str]) -> int:
     runtime.configure()
-    args, sections = cli.parse(EvaluateArgs, argv, {"planner": PlannerConfig()})
+    sized = [w for w in argv if w.startswith("protocol.")]
+    args, sections = cli.parse(EvaluateArgs, [w for w in argv if w not in sized], {"planner": PlannerConfig()})
     json_path = _output(args)
     if args.video:
         check_video()  # before the work, not after it
     cfg = runs.read_config(args.run)  # refuse a missing or foreign directory before saying anything
+    args = dataclasses.replace(
+        args, protocol=cli.parse(_NoKeys, sized, {"protocol": protocol(cfg.env_name).sizes()})[1]["protocol"]
+    )
     console = Console(stderr=True)
-    rates = Rates()
-    said, each = rates.forecast(stages(args, cfg.env_name))
-    console.print(f"evaluating {args.run}: {describe(args, cfg.env_name, said)} ...", highlight=False, soft_wrap=True)
+    rates, settings = Rates(), Settings(**{f.name: getattr(args, f.name) for f in dataclasses.fields(Settings)})
+    said, each = rates.forecast(stages(settings, cfg.env_name, cfg.env), priors(cfg.env_name))
+    console.print(
+        f"evaluating {args.run}: {describe(settings, cfg.env_name, said, cfg.env)} ...", highlight=False, soft_wrap=True
+    )
     progress = Progress(each)
     try:
-        settings = Settings(**{f.name: getattr(args, f.name) for f in dataclasses.fields(Settings)})
         result = cli.interruptible(evaluate_run, args.run, settings, sections["planner"], progress)
     finally:
         progress.close()
     rates.record(progress.finished)
     report.write_evaluation(args.run, result, json_path)
-    if "primitives" in result:
-        figures = f"success {result['success_rate']:.3f} over {len(result['primitives'])} primitives"
-    elif "rho_find" in result:
-        figures = f"rho_find {result['rho_find']:.3f}  rho_collide {result['rho_collide']:.3f}"
-        sm = result.get("smoothness")
-        if sm and sm["rho_joint"] is not None:
-            figures += f"  rho_joint {sm['rho_joint']:.3f}  rho_cartesian {sm['rho_cartesian']:.3f}"
-    else:
-        figures = f"mean return {result.get('mean_return', float('nan')):.3f}"
+    figures = protocol(cfg.env_name).summary(result)
+    sm = result.get("smoothness")
+    if sm and sm["rho_joint"] is not None:
+        figures += f"  rho_joint {sm['rho_joint']:.3f}  rho_cartesian {sm['rho_cartesian']:.3f}"
     print(f"{result['algo']} on {result['env']}: {figures}  ({result['seconds']:.0f} s in all) -> {json_path}")
     return 0
 
 
+def _usage() -> str:
+    lines = [cli.help_text(__doc__, EvaluateArgs, {"planner": PlannerConfig()})]
+    for kind, envs in protocols():
+        lines += ["", f"protocol.KEY of the {kind.name} protocol (env {', '.join(envs)}):"]
+        lines += cli.keys_table(kind.sizes, "protocol.")
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
-    usage = lambda: cli.help_text(__doc__, EvaluateArgs, {"planner": PlannerConfig()})  # noqa: E731
-    return cli.main(_main, usage, argv)
+    return cli.main(_main, _usage, argv)
 
 
 if __name__ == "__main__":

@@ -1,19 +1,23 @@
-"""Evaluating a trained run by its env's protocol (`Settings` sets the sizes): the library of
+"""Evaluating a trained run by its env's protocol (`Settings` sets what it does): the library of
 `python -m mjxrl.evaluate` and of `reproduce`; it prints nothing.
 
     from mjxrl import evaluation, runtime
     runtime.configure()
-    result = evaluation.evaluate_run("outputs/DATE/TIME", evaluation.Settings(n_configs=50, repeats=2))
+    sizes = evaluation.protocol("panda").sizes(n_configs=50, repeats=2)  # the run's env's protocol
+    result = evaluation.evaluate_run("outputs/DATE/TIME", evaluation.Settings(protocol=sizes))
     result["rho_find"], result["smoothness"]["rho_joint"]
 
 The protocol is the one registered with the run's env (`mjxrl.registry`):
-- Panda envs, the thesis' (`envs/panda/evaluation.py`): rho_find over n_configs configurations x
-  repeats runs, rho_collide over safety_configs configurations; with planners=..., the smoothness
+- Panda envs, the thesis' (`envs/panda/evaluation.py`, "safety"): rho_find over n_configs
+  configurations x repeats runs, rho_collide over safety_configs configurations; with planners=..., the smoothness
   rho_joint and rho_cartesian against our batched planners on the same configurations
   (`mjxrl/smoothness.py`);
-- omni_primitive, the navigation paper's (`envs/omni/evaluation.py`): runs episodes of every
+- omni_primitive, the navigation paper's (`envs/omni/evaluation.py`, "primitives"): runs episodes of every
   primitive, mean final distance (cm) and angle (deg) errors and successes / runs;
-- any other env: runs episodes, the means of their metrics.
+- any other env (`envs/episodes.py`, "episodes"): runs episodes, the means of their metrics.
+A protocol declares what the app needs of it (`envs.base.Protocol`: its sizes, stages and their CPU
+priors, its work and summary lines); its markdown and the papers' figures beside it are registered
+under its name (`mjxrl.registry.REPORTS`).
 Configurations come from the fixed seed (default: the run's eval_seed), so every algorithm and every
 planner sees the same ones.
 """
@@ -21,39 +25,39 @@ planner sees the same ones.
 import dataclasses
 import time
 from pathlib import Path
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 
+from envs.base import Protocol
 from mjxrl import program, runs, smoothness, video
 from mjxrl.errors import UsageError
-from mjxrl.progress import Rates
+from mjxrl.progress import PLANNING_PRIORS, Rates
 from mjxrl.registry import ENVS
 from planners.sampling import PLANNERS, PlannerConfig, batches
-from robots.omni import PRIMITIVES
 
 
 @dataclasses.dataclass(frozen=True)
 class Settings:
-    """What an evaluation does besides the run it evaluates: its protocol's sizes, the planners of the
-    smoothness comparison, videos (`python -m mjxrl.evaluate` takes them as its keys)."""
+    """What an evaluation does besides the run it evaluates: the protocol's sizes, the planners of the
+    smoothness comparison, videos (`python -m mjxrl.evaluate` takes them as its keys, the sizes as its
+    `protocol.*` section)."""
 
     seed: int | None = None  # configurations and start offsets (default: the run's eval_seed)
     seed_index: int = 0  # which seed of a seeds=K run
-    n_configs: int = 500  # Panda: configurations of rho_find (thesis: 500)
-    repeats: int = 10  # Panda: runs of each configuration (thesis: 10)
-    safety_configs: int = 1000  # Panda: configurations of rho_collide, one run each (thesis: 1000)
-    planners: tuple[str, ...] = ("rrt", "prm")  # Panda: smoothness against these (rrt, rrtc, prm, lazyprm; none)
-    runs: int = 100  # omni_primitive: runs a primitive; other envs: episodes
-    batch: int = 5000  # episodes per compiled call
+    # the sizes of the run's env's protocol, an instance of its `Protocol.sizes` dataclass (None: its
+    # defaults, the papers'), e.g. `panda_evaluation.Sizes(n_configs=50, repeats=2)`
+    protocol: Any = dataclasses.field(default=None, metadata={"section": True})  # the command's protocol.* keys
+    # smoothness against these where the env has planning problems (rrt, rrtc, prm, lazyprm; none)
+    planners: tuple[str, ...] = ("rrt", "prm")
     video: bool = False  # render video_episodes GIFs into DIR/videos/
     video_episodes: int = 2
     plan_memory_gb: float | None = None  # GB a planning call may use (default: 4 on a CPU, half a GPU's memory)
 
     def __post_init__(self):
-        for name in ("n_configs", "repeats", "safety_configs", "batch", "runs", "video_episodes"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if self.video_episodes <= 0:
+            raise ValueError(f"video_episodes must be > 0, got {self.video_episodes}")
         if self.plan_memory_gb is not None and not self.plan_memory_gb > 0:
             raise ValueError(f"plan_memory_gb must be > 0 (GB), got {self.plan_memory_gb}")
         unknown = [p for p in self.planners if p not in PLANNERS]
@@ -61,36 +65,67 @@ class Settings:
             raise ValueError(f"planners must be 'none' or some of {', '.join(PLANNERS)}, got {unknown[0]!r}")
 
 
-def stages(args: Settings, env_name: str) -> list[tuple[str, int]]:
-    """The stages an evaluation of a run of `env_name` goes through, with their units (episodes,
-    planning problems): the names its progress lines and `mjxrl.progress.Rates` use."""
-    entry = ENVS.get(env_name)
-    if entry.evaluation.name == "safety":
-        out = [("rho_find episodes", args.n_configs * args.repeats), ("rho_collide episodes", args.safety_configs)]
-        if entry.problems is not None:
-            out += [(f"{p} planning", args.n_configs) for p in args.planners]
-        return out
-    if entry.evaluation.name == "primitives":
-        return [("primitive episodes", args.runs * len(PRIMITIVES))]  # every primitive (an env's default)
-    return [("episodes", args.runs)]
+def protocol(env_name: str) -> Protocol:
+    """The evaluation protocol registered with the env `env_name`."""
+    return ENVS.get(env_name).evaluation
 
 
-def describe(args: Settings, env_name: str, said: str | None = None) -> str:
+def protocols() -> list[tuple[Protocol, list[str]]]:
+    """Every registered protocol with the envs it evaluates."""
+    out: dict = {}
+    for name in ENVS.names():
+        kind = ENVS.get(name).evaluation
+        out.setdefault(kind.name, (kind, []))[1].append(name)
+    return list(out.values())
+
+
+def sizes(settings: Settings, env_name: str) -> Any:
+    """The protocol sizes `settings` gives for a run of `env_name`: its own, or its protocol's defaults."""
+    kind = protocol(env_name)
+    if settings.protocol is None:
+        return kind.sizes()
+    if not isinstance(settings.protocol, kind.sizes):
+        given = type(settings.protocol)
+        raise ValueError(
+            f"the {kind.name} protocol of env {env_name} takes {kind.sizes.__module__}.{kind.sizes.__name__} "
+            f"sizes, not {given.__module__}.{given.__name__}"
+        )
+    return settings.protocol
+
+
+def _planned(settings: Settings, env_name: str) -> tuple[str, ...]:
+    return settings.planners if ENVS.get(env_name).problems is not None else ()
+
+
+def stages(settings: Settings, env_name: str, env_config: Any = None) -> list[tuple[str, int]]:
+    """The stages an evaluation of a run of `env_name` (its env config `env_config`, default the env's
+    defaults) goes through, with their units (episodes, planning problems): the names its progress
+    lines and `mjxrl.progress.Rates` use, from the protocol and the smoothness' planners."""
+    config = env_config if env_config is not None else ENVS.get(env_name).config()
+    own = sizes(settings, env_name)
+    out = list(protocol(env_name).stages(config, own))
+    problems = getattr(own, "n_configs", None)  # the planners solve the protocol's rho_find configurations
+    return out + [(f"{p} planning", problems) for p in _planned(settings, env_name) if problems]
+
+
+def priors(env_name: str) -> dict:
+    """{stage: (fixed seconds, seconds a unit)} on a 2-core CPU for the stages of `stages`."""
+    return {**protocol(env_name).priors, **PLANNING_PRIORS}
+
+
+def describe(settings: Settings, env_name: str, said: str | None = None, env_config: Any = None) -> str:
     """What an evaluation of a run of `env_name` will do and roughly what it costs, said before it starts
     (it can take minutes): its work, the time `said` (`mjxrl.progress.Rates.forecast`), the memory."""
-    entry = ENVS.get(env_name)
-    if entry.evaluation.name == "safety":
-        work = f"{args.n_configs} configurations x {args.repeats} runs (rho_find), {args.safety_configs} (rho_collide)"
-        if args.planners and entry.problems is not None:
-            work += f", {', '.join(args.planners)} on the {args.n_configs} configurations (smoothness)"
-    elif entry.evaluation.name == "primitives":
-        work = f"{args.runs} runs of each primitive"
-    else:
-        work = f"{args.runs} episodes"
-    work += f", in batches of {args.batch}"
-    cost = said if said is not None else Rates().forecast(stages(args, env_name))[0]
-    if args.planners and entry.problems is not None:
-        budget = batches.budget_bytes(args.plan_memory_gb) / batches.GIB
+    config = env_config if env_config is not None else ENVS.get(env_name).config()
+    own = sizes(settings, env_name)
+    work = protocol(env_name).work(config, own)
+    planned = _planned(settings, env_name)
+    if planned and getattr(own, "n_configs", None):
+        work += f", {', '.join(planned)} on the {own.n_configs} configurations (smoothness)"
+    staged = stages(settings, env_name, config)
+    cost = said if said is not None else Rates().forecast(staged, priors(env_name))[0]
+    if planned:
+        budget = batches.budget_bytes(settings.plan_memory_gb) / batches.GIB
         cost += f"; planning in calls of at most {budget:.0f} GB (plan_memory_gb), the process's peak a few GB above"
     return f"{work}; {cost}"
 
@@ -110,10 +145,11 @@ def evaluate_run(
     run_dir, settings = Path(run), settings or Settings()
     loaded = runs.load(run_dir, settings.seed_index)
     entry = ENVS.get(loaded.cfg.env_name)
-    settings = dataclasses.replace(settings, seed=loaded.cfg.run.eval_seed if settings.seed is None else settings.seed)
+    own = sizes(settings, loaded.cfg.env_name)
+    seed = loaded.cfg.run.eval_seed if settings.seed is None else settings.seed
     act = loaded.act()
-    result = _head(run_dir, loaded, entry, settings) | entry.evaluation.evaluate(loaded.env, act, settings, progress)
-    return _finish(result, loaded, entry, settings, act, planner, progress, plans, tick)
+    result = _head(run_dir, loaded, entry, seed) | entry.evaluation.evaluate(loaded.env, act, own, seed, progress)
+    return _finish(result, loaded, entry, settings, own, seed, act, planner, progress, plans, tick)
 
 
 def evaluate_runs(
@@ -134,39 +170,39 @@ def evaluate_runs(
             continue
         tick = time.perf_counter()
         env = group[0].env
-        settings = dataclasses.replace(args, seed=seeds.pop() if args.seed is None else args.seed)
+        own, seed = sizes(args, group[0].cfg.env_name), seeds.pop() if args.seed is None else args.seed
         _, values = program.cell_values(env, [r.cfg.env for r in group])
         states = jax.tree.map(lambda *xs: jnp.stack(xs), *[r.state for r in group])
-        lanes = entry.evaluation.evaluate_lanes(env, group[0].learner.policy, states, values, settings, progress)
+        lanes = entry.evaluation.evaluate_lanes(env, group[0].learner.policy, states, values, own, seed, progress)
         share = (time.perf_counter() - tick) / len(group)
         for i, run, figures in zip(index, group, lanes, strict=True):
-            result = _head(run_dirs[i], run, entry, settings) | figures
+            result = _head(run_dirs[i], run, entry, seed) | figures
             start = time.perf_counter() - share  # the lane's share of the evaluation, then its own smoothness
-            out[i] = _finish(result, run, entry, settings, run.act(), planner, progress, plans, start)
+            out[i] = _finish(result, run, entry, args, own, seed, run.act(), planner, progress, plans, start)
     return out
 
 
-def _head(run_dir: Path, run, entry, settings) -> dict:
+def _head(run_dir: Path, run, entry, seed: int) -> dict:
     return {
         "protocol": entry.evaluation.name,
         "run": str(run_dir),
         "env": run.cfg.env_name,
         "algo": run.cfg.algo_name,
         "env_steps": run.env_steps,
-        "seed": settings.seed,
+        "seed": seed,
     }
 
 
-def _finish(result: dict, run, entry, settings, act, planner, progress, plans, tick: float) -> dict:
+def _finish(result: dict, run, entry, settings, own, seed, act, planner, progress, plans, tick: float) -> dict:
     """`result` with the smoothness (where it applies), the videos and the seconds since `tick`."""
     env = run.env
     if settings.planners and entry.problems is not None:
         cfg = dataclasses.replace(planner or PlannerConfig(), distance_threshold=env.config.distance_threshold)
         result["smoothness"] = smoothness.compare(
-            env, entry.problems, result, settings.planners, cfg, settings.seed, progress, plans, settings.plan_memory_gb
+            env, entry.problems, result, settings.planners, cfg, seed, progress, plans, settings.plan_memory_gb
         )
     if settings.video:
-        starts = entry.evaluation.video_starts(env, settings, settings.video_episodes)
+        starts = entry.evaluation.video_starts(env, own, seed, settings.video_episodes)
         result["videos"] = _videos(run, act, starts, runs.RunDir(result["run"]).videos)
     result["seconds"] = round(time.perf_counter() - tick, 2)
     return result

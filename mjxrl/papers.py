@@ -4,6 +4,8 @@ The thesis: panda-arm-rl-vs-planners-thesis (CoppeliaSim, stable-baselines3). Th
 hrl-omni-robot-navigation (PILCO on a Festo Robotino).
 """
 
+import numpy as np
+
 # Thesis, Tables 5.4 and 5.5 (rho_find, rho_collide). Its last two rows (TD3 and SAC on two variable
 # poles) print the columns swapped (rho_find 24.784 and 26.491, a fraction above 1; the text: "all
 # three algorithms failed"); they are read here in the table's column order, rho_find first.
@@ -78,3 +80,27 @@ NAVIGATION_TABLE1 = {
 }
 # The same paper's planning times: value iteration of a 1000-cell map, and an online policy update (s).
 NAVIGATION_VI = {"solve_1000_cells_s": 2.5, "update_s": 0.15}
+
+
+def _safety(env: str, algo: str, env_config) -> dict:  # thesis Tables 5.4 / 5.5, by scene and algorithm
+    figures = THESIS_SAFETY.get(env, {}).get(algo)
+    return dict(zip(("rho_find", "rho_collide"), figures, strict=True)) if figures else {}
+
+
+def _smoothness(env: str, algo: str, env_config) -> dict:  # thesis Tables 5.1-5.3, by speed, algorithm, reward
+    figures = THESIS_SMOOTHNESS.get(env_config.max_speed, {}).get((algo, env_config.reward))
+    return dict(zip(("rho_joint", "rho_cartesian", "rho_find"), figures, strict=True)) if figures else {}
+
+
+def _primitives(env: str, algo: str, env_config) -> dict:  # the navigation paper's Table 1, over its primitives
+    rows = NAVIGATION_TABLE1.values()
+    return {
+        "dist_err_cm": float(np.mean([r[0] for r in rows])),
+        "angle_err_deg": float(np.mean([r[1] for r in rows])),
+        "worst_dist_err_cm": max(r[0] for r in rows),
+        "success_rate": sum(r[2] for r in rows) / sum(r[3] for r in rows),
+    }
+
+
+# A table's `paper` -> (env name, algo name, env config) -> the paper's figures of that cell
+CELL_FIGURES = {"safety": _safety, "smoothness": _smoothness, "primitives": _primitives}

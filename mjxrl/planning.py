@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjxrl.errors import UsageError
+from mjxrl.errors import UsageError, parse_cell, required
 from mjxrl.registry import ENVS
 from planners import grid_vi, maps
 from planners.sampling import PLANNERS, PlannerConfig, batches, env_problems, make_problem
@@ -254,3 +254,65 @@ def solve(
             "paths": [np.asarray(result.path[i, : int(result.length[i])]).tolist() for i in range(n)],
         }
     return {"planners": report, "problems": n, "config": dataclasses.asdict(cfg), "results": per_problem}
+
+
+# The keys of `python -m mjxrl.plan panda` and `plan grid`.
+
+
+@dataclasses.dataclass(frozen=True)
+class PandaArgs:
+    planner: tuple[str, ...] = ("rrtc",)  # rrt, rrtc, prm, lazyprm (several: comma separated)
+    env: str = "panda"  # a Panda env (panda, panda_cuboid, ...): where random problems come from
+    n: int = 64  # random problems, drawn like the episodes of mjxrl.evaluate from seed
+    seed: int = 0
+    problems: Path | None = None  # a JSON file of problems instead (see mjxrl.planning)
+    out: Path | None = None  # write problems, per-problem results and paths as JSON
+    memory_gb: float | None = None  # GB a compiled call may use (default: 4 on a CPU, half a GPU's memory)
+
+    def __post_init__(self):
+        unknown = [p for p in self.planner if p not in PLANNERS]
+        if unknown or not self.planner:
+            raise ValueError(f"planner must be one or more of {', '.join(PLANNERS)}, got {','.join(self.planner)!r}")
+        if self.n <= 0:
+            raise ValueError(f"n must be > 0, got {self.n}")
+        if self.memory_gb is not None and not self.memory_gb > 0:
+            raise ValueError(f"memory_gb must be > 0 (GB), got {self.memory_gb}")
+
+
+@dataclasses.dataclass(frozen=True)
+class GridArgs:
+    map: Path = required("FILE")  # an ASCII .txt map or a ROS map_server .yaml
+    start: str | None = None  # r,c (row 0 on top); default: the map's S mark
+    goal: str | None = None  # r,c; default: the map's G mark
+    cell: float = 0.25  # m per planning cell (ROS maps are resampled to it)
+
+    def __post_init__(self):
+        for key in ("start", "goal"):
+            if getattr(self, key) is not None:
+                parse_cell(getattr(self, key), key)
+        if self.cell <= 0:
+            raise ValueError(f"cell must be > 0, got {self.cell}")
+
+
+def grid_line(record: dict) -> str:
+    """What `plan grid` says of a solve: the path found, or why there is none."""
+    h, w = record["map"]["rows"], record["map"]["cols"]
+    timing = f"{record['iterations']} iterations in {record['solve_ms']:.2f} ms (compile {record['compile_ms']:.0f} ms)"
+    if record["reached"]:
+        moves = len(record["primitives"])
+        return f"grid {h} x {w}: reached the goal in {moves} primitives, cost {record['cost']:.3f}; {timing}"
+    (r0, c0), (r1, c1) = record["start"], record["goal"]
+    return (
+        f"no path: the goal {r1},{c1} cannot be reached from {r0},{c0} on this {h} x {w} map (walls or "
+        f"occupied cells close it off); {timing}"
+    )
+
+
+def planner_line(name: str, r: dict) -> str:
+    """What `plan panda` says of a planner's summary (`solve`'s record["planners"][name])."""
+    jd = f"{r['median_jd']:.3f}" if r["median_jd"] is not None else "-"
+    return (
+        f"{name:>8}: success {r['success_rate']:.3f}  {r['ms_per_problem']:.2f} ms/problem  "
+        f"{r['problems_per_second']:.0f} problems/s  median JD {jd} rad  (compile "
+        f"{r['compile_seconds']:.1f} s; {r['calls']} call(s) of {r['batch']}, {r['call_gb']:.2f} GB each)"
+    )

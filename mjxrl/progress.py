@@ -4,7 +4,8 @@ it starts, and progress lines that keep moving while one compiled call runs for 
 - `Rates`: the sizes (episodes, planning problems) and seconds of each stage in the last runs on this
   kind of device, kept in `~/.cache/mjxrl/rates.json` (`MJXRL_RATES=FILE` to move it), a line (fixed
   seconds, mostly compilation, and seconds a unit) through them; before the first run on a CPU, the
-  lines measured on a 2-core CPU (`CPU_RATES`). `estimate` adds a job's stages up; `record` keeps a
+  lines measured on a 2-core CPU (the `priors` a job's stages come with: its protocol's, and
+  `PLANNING_PRIORS`). `estimate` adds a job's stages up; `record` keeps a
   finished job's.
 - `Progress`: `progress(stage, done, total)` before a stage's first batch (done 0) and after each; while
   a batch is in flight the stage's line is printed again every few seconds, with its seconds so far
@@ -24,13 +25,11 @@ import numpy as np
 
 from mjxrl import distributed
 
-# (fixed seconds, seconds a unit) of each stage on a 2-core CPU, from the default `evaluate` of a Panda
-# SAC run (500 x 10 rho_find episodes, 1000 rho_collide, RRT and PRM on 500 problems at the default
-# planner settings; warm: 16, 9, 53 and 383 s) with the compilation of a first run added to the fixed
-# part, and `plan panda n=256` for RRT-Connect and Lazy PRM
-CPU_RATES = {
-    "rho_find episodes": (12.0, 0.0062),
-    "rho_collide episodes": (0.0, 0.018),
+# (fixed seconds, seconds a problem) of each planner on a 2-core CPU, from the default `evaluate` of a
+# Panda SAC run (RRT and PRM on 500 problems at the default planner settings; warm: 53 and 383 s) with
+# the compilation of a first run added to the fixed part, and `plan panda n=256` for RRT-Connect and
+# Lazy PRM. An evaluation protocol declares its own stages' (`envs.base.Protocol.priors`).
+PLANNING_PRIORS = {
     "rrt planning": (35.0, 0.11),
     "rrtc planning": (30.0, 0.055),
     "prm planning": (40.0, 0.76),
@@ -83,24 +82,28 @@ class Rates:
         except (OSError, ValueError):
             return {}
 
-    def estimate(self, stages: list[tuple[str, int]]) -> tuple[float | None, dict[str, float], str]:
+    def estimate(
+        self, stages: list[tuple[str, int]], priors: dict | None = None
+    ) -> tuple[float | None, dict[str, float], str]:
         """(seconds in all, or None where a stage has no rate yet; seconds by stage; where the rates
-        come from) of `stages` ([(stage, units)]) on this device."""
+        come from) of `stages` ([(stage, units)]) on this device; on a CPU that has not run a stage
+        yet, its line in `priors` ({stage: (fixed seconds, seconds a unit)}, default `PLANNING_PRIORS`)."""
+        priors = PLANNING_PRIORS if priors is None else priors
         cpu = jax.local_devices()[0].platform == "cpu"
         measured = self._read().get(device_kind(), {})
         each = {}
         for stage, units in stages:
             runs = [r for r in measured.get(stage, []) if isinstance(r, list) and len(r) == 2 and r[0] > 0]
-            line = _line(runs, CPU_RATES.get(stage) if cpu else None, units)
+            line = _line(runs, priors.get(stage) if cpu else None, units)
             if line is not None:
                 each[stage] = line[0] + line[1] * units
         seen = any(stage in measured for stage, _ in stages)
         source = "the last runs on this machine" if seen else ("a 2-core CPU's rates" if cpu else "")
         return (sum(each.values()) if len(each) == len(stages) else None), each, source
 
-    def forecast(self, stages: list[tuple[str, int]]) -> tuple[str, dict[str, float]]:
+    def forecast(self, stages: list[tuple[str, int]], priors: dict | None = None) -> tuple[str, dict[str, float]]:
         """(what a command says of its time before it starts, seconds by stage for `Progress`)."""
-        total, each, source = self.estimate(stages)
+        total, each, source = self.estimate(stages, priors)
         said = f"about {duration(total)} ({source})" if total is not None else "time not known yet on this device"
         return said, each
 
@@ -135,7 +138,8 @@ def duration(seconds: float) -> str:
 class Progress:
     """Progress lines on stderr (process 0's), one a batch and one every `every` seconds while a batch
     runs: `  stage: done/total (seconds so far, about T left)`. `estimates`: seconds a stage is expected
-    to take, for the time left before its first batch ends. `finished`: {stage: (units, seconds)}."""
+    to take, for the time left before its first batch ends. `finished`: {stage: (units, seconds)}. As a
+    context manager it closes at the block's end."""
 
     def __init__(self, estimates: dict[str, float] | None = None, every: float = 5.0):
         self.console, self.estimates, self.every = distributed.console(), dict(estimates or {}), every
@@ -196,6 +200,12 @@ class Progress:
                 now = time.perf_counter()
                 if self.stage is not None and self.done < self.total and now - self.printed >= self.every:
                     self._print(now)
+
+    def __enter__(self) -> "Progress":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     def close(self) -> None:
         self._stop.set()

@@ -5,7 +5,10 @@ and, for an env, the hooks generic code uses (its evaluation protocol, its plann
     ENVS.register("my_task", MyConfig, MyTask, evaluation=MY_PROTOCOL)
 
 is all a new env needs (see `envs.base` for the protocol its class follows); `python -m mjxrl.train
-env=my_task` then trains it, `evaluate` evaluates it by its protocol and renders its videos.
+env=my_task` then trains it, `evaluate` evaluates it by its protocol and renders its videos. A new
+evaluation protocol (`envs.base.Protocol`) is one file and its report, one line:
+
+    REPORTS.register(MY_PROTOCOL, tables.Report(my_markdown, figures=("my_rate",), shown=("my_rate",)))
 """
 
 from collections.abc import Callable
@@ -19,6 +22,7 @@ from envs.omni import evaluation as omni_evaluation
 from envs.omni import primitive
 from envs.panda import evaluation as panda_evaluation
 from envs.panda import reach
+from mjxrl import tables
 from planners.sampling import env_problems
 
 
@@ -63,8 +67,29 @@ class Registry:
         return sorted(self._entries)
 
 
+class Reports:
+    """The app's half of each evaluation protocol (`mjxrl.tables.Report`), by the protocol's name: the
+    markdown of its results, the figures tables keep of a cell and show."""
+
+    def __init__(self):
+        self._reports: dict[str, tables.Report] = {}
+
+    def register(self, protocol: Protocol, report: tables.Report) -> None:
+        if protocol.name in self._reports:
+            raise ValueError(f"protocol '{protocol.name}' has a report already")
+        self._reports[protocol.name] = report
+
+    def get(self, name: str) -> tables.Report:
+        """The report of the protocol `name` (a result's "protocol"); the generic one for a protocol without."""
+        return self._reports.get(name, tables.GENERIC)
+
+    def names(self) -> list[str]:
+        return list(self._reports)
+
+
 ENVS = Registry("env")
 ALGOS = Registry("algo")
+REPORTS = Reports()
 
 
 def _register_builtins() -> None:
@@ -75,6 +100,9 @@ def _register_builtins() -> None:
     ENVS.register("panda", reach.ReachConfig, reach.PandaReach, **panda)
     for name in reach.SCENE_ENVS:
         ENVS.register(name, reach.scene_config(name), reach.PandaReach, **panda)
+    REPORTS.register(panda_evaluation.PROTOCOL, tables.SAFETY)
+    REPORTS.register(omni_evaluation.PROTOCOL, tables.PRIMITIVES)
+    REPORTS.register(GENERIC, tables.GENERIC)
     omni = {"evaluation": omni_evaluation.PROTOCOL}
     ENVS.register("omni_primitive", primitive.PrimitiveConfig, primitive.OmniPrimitive, **omni)
     ENVS.register("brax", brax_env.BraxConfig, brax_env.BraxEnv)

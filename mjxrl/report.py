@@ -11,6 +11,7 @@ from pathlib import Path
 import yaml
 
 from mjxrl import tables
+from mjxrl.registry import REPORTS
 from mjxrl.runs import RunDir
 
 
@@ -61,7 +62,7 @@ def write_evaluation(run_dir: Path, result: dict, path: Path | None = None) -> P
     path = Path(path) if path is not None else where.evaluation
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(result, indent=2) + "\n")
-    path.with_suffix(".md").write_text(tables.markdown(result))
+    path.with_suffix(".md").write_text(tables.markdown(result, REPORTS.get(result["protocol"])))
     if path.resolve() == where.evaluation.resolve():
         write(run_dir)
     return path

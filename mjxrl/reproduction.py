@@ -1,8 +1,9 @@
 """A paper's table reproduced: the library of `python -m mjxrl.reproduce table=NAME [scale=...] [time_limit=S]`.
 
 A table is declared in `mjxrl/paper_tables/<name>.yaml`: its envs, algorithms, seeds, rows (named sets of
-overrides, e.g. the paper's settings and ours), the training budgets and evaluation sizes per scale
-(a scale may narrow the envs, algorithms and seeds) and the paper whose figures stand beside ours.
+overrides, e.g. the paper's settings and ours), the training budgets and the evaluation protocol's
+sizes per scale (`protocol:`, the keys `evaluate` takes as `protocol.*`; a scale may narrow the envs,
+algorithms and seeds) and the paper whose figures stand beside ours (`mjxrl.papers.CELL_FIGURES`).
 Every env x algo x row x seed is a cell with its own run directory,
 `runs/<table>/<scale>/<env>/<algo>/<row>/seed<k>`; cells that share array shapes train as one
 compiled program (`mjxrl.program`, trained by `mjxrl.driver`). A trained cell is evaluated by its env's protocol
@@ -34,50 +35,16 @@ from rich.console import Console
 from mjxrl import cli, config, curves, distributed, driver, evaluation, papers, program, report, runs, runtime
 from mjxrl.cli import UsageError
 from mjxrl.progress import Progress
+from mjxrl.registry import REPORTS
 
 TABLES = Path(__file__).resolve().parent / "paper_tables"  # package data: a wheel ships them
 SCALES = ("gpu", "cpu", "smoke")
 
 
 def _paper(paper: str | None, cell: "Cell") -> dict:
-    """The paper's figures of a cell's (env, algo, row), by the table's `paper`."""
-    if paper == "safety":  # thesis Tables 5.4 / 5.5, by scene and algorithm
-        figures = papers.THESIS_SAFETY.get(cell.env, {}).get(cell.algo)
-        return dict(zip(("rho_find", "rho_collide"), figures, strict=True)) if figures else {}
-    if paper == "smoothness":  # thesis Tables 5.1-5.3, by max_speed, algorithm and reward
-        env = cell.cfg.env
-        figures = papers.THESIS_SMOOTHNESS.get(env.max_speed, {}).get((cell.algo, env.reward))
-        return dict(zip(("rho_joint", "rho_cartesian", "rho_find"), figures, strict=True)) if figures else {}
-    if paper == "primitives":  # the navigation paper's Table 1: means over its eight primitives
-        rows = papers.NAVIGATION_TABLE1.values()
-        return {
-            "dist_err_cm": float(np.mean([r[0] for r in rows])),
-            "angle_err_deg": float(np.mean([r[1] for r in rows])),
-            "worst_dist_err_cm": max(r[0] for r in rows),
-            "success_rate": sum(r[2] for r in rows) / sum(r[3] for r in rows),
-        }
-    return {}
-
-
-SUMMARY = (
-    "rho_find",
-    "rho_collide",
-    "rho_joint",
-    "rho_cartesian",
-    "collide_episodes",
-    "configs_found",
-    "mean_jd_success",
-    "mean_cd_success",
-    "success_rate",  # the primitives' protocol: means over the primitives, and the worst of them
-    "dist_err_cm",
-    "angle_err_deg",
-    "worst_dist_err_cm",
-    "worst_angle_err_deg",
-    "worst_success_rate",
-    "payload_grid_worst_success_rate",  # a payload-conditioned policy's worst primitive over the payload grid
-)
-# the markdown's columns, where measured
-SHOWN = ("rho_find", "rho_collide", "rho_joint", "rho_cartesian", "success_rate", "dist_err_cm", "angle_err_deg")
+    """The paper's figures of a cell's (env, algo, row), by the table's `paper` (`mjxrl.papers.CELL_FIGURES`)."""
+    figures = papers.CELL_FIGURES.get(paper) if paper is not None else None
+    return figures(cell.env, cell.algo, cell.cfg.env) if figures is not None else {}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -163,7 +130,7 @@ def _check_table(table: dict, path: Path) -> None:
         table["scales"],
     )
     for name, scale in table["scales"].items():
-        need(isinstance(scale, dict), f"scales.{name}", "a mapping (train, evaluate, envs, ...)", scale)
+        need(isinstance(scale, dict), f"scales.{name}", "a mapping (train, protocol, envs, ...)", scale)
         for key in ("envs", "algos"):
             if key in scale:
                 names(scale[key], f"scales.{name}.{key}")
@@ -174,12 +141,13 @@ def _check_table(table: dict, path: Path) -> None:
         if "rows" in scale:
             ok = _words(scale["rows"]) or isinstance(scale["rows"], dict)
             need(ok, f"scales.{name}.rows", "a list of the table's row names, or a mapping of rows", scale["rows"])
-        if "evaluate" in scale:
+        need("evaluate" not in scale, f"scales.{name}", "without 'evaluate' (now 'protocol')", scale)
+        if "protocol" in scale:
             need(
-                isinstance(scale["evaluate"], dict),
-                f"scales.{name}.evaluate",
-                "a mapping of evaluate keys",
-                scale["evaluate"],
+                isinstance(scale["protocol"], dict),
+                f"scales.{name}.protocol",
+                "a mapping of the protocol's keys (n_configs: 100, ...)",
+                scale["protocol"],
             )
         per_algo = scale.get("algo_train", {})
         ok = isinstance(per_algo, dict) and all(_words(v) for v in per_algo.values())
@@ -271,7 +239,7 @@ def _aggregate(rows: list[dict], paper: str | None, todo: list[Cell]) -> list[di
     table = []
     for (env, algo, row), group in out.items():
         entry = {"env": env, "algo": algo, "row": row, "seeds": len(group)}
-        for k in SUMMARY:
+        for k in REPORTS.get(evaluation.protocol(env).name).figures:
             values = [v for g, _ in group if (v := g["evaluation"].get(k)) is not None]
             if values:
                 entry[k], entry[f"{k}_std"] = float(np.mean(values)), float(np.std(values))
@@ -288,7 +256,7 @@ def _aggregate(rows: list[dict], paper: str | None, todo: list[Cell]) -> list[di
 
 def _markdown(record: dict) -> str:
     rows = record["rows"]
-    shown = [k for k in SHOWN if any(k in r or f"paper_{k}" in r for r in rows)] or ["rho_find"]
+    shown = [k for k in _shown() if any(k in r or f"paper_{k}" in r for r in rows)] or ["rho_find"]
     lines = [
         f"# {record['table']} ({record['scale']} scale, {record['device']['device_kind']}, {record['date'][:10]})",
         "",
@@ -334,12 +302,27 @@ def _curves(record: dict, path: Path) -> None:
 KEPT = "the cells trained so far are kept; the same command goes on from them"  # an interrupt in the protocol
 
 
-def _evaluate(cells: list[Cell], rows: list[dict], planners: tuple, settings: dict, plans: Path) -> None:
+def protocol_sizes(table: str, scale: str, given: dict, env_names) -> dict:
+    """{protocol name: its sizes} of the protocols of `env_names`, each from the table's `protocol:`
+    mapping at `scale` (`given`: the `protocol.*` keys of `evaluate`), or one line naming the key."""
+    out = {}
+    for env in env_names:
+        kind = evaluation.protocol(env)
+        if kind.name not in out:
+            try:
+                out[kind.name] = cli.build(kind.sizes, given, "protocol.")
+            except UsageError as e:
+                raise UsageError(f"table {table}, scale {scale}: {e} (the {kind.name} protocol of env {env})") from None
+    return out
+
+
+def _evaluate(cells: list[Cell], rows: list[dict], planners: tuple, sizes: dict, plans: Path) -> None:
     """Evaluate `cells` (those of one program: one compiled call for all, `evaluation.evaluate_runs`),
     the planners' paths kept in `plans` for every other cell and a continued table. Over several
     processes each evaluates every P-th cell on its own devices and writes their files; once all
     have, every process reads every cell's evaluation back."""
-    e_args = evaluation.Settings(planners=planners, **settings)
+    own = sizes[evaluation.protocol(cells[0].env).name]  # the cells of one program: one env's protocol
+    e_args = evaluation.Settings(protocol=own, planners=planners)
     mine = cells[jax.process_index() :: jax.process_count()]
     results = []
     if mine:
@@ -464,7 +447,8 @@ class Table:
     spec: dict  # the table file
     name: str  # the table's name
     todo: list[Cell]
-    settings: dict  # the protocol's sizes at this scale
+    settings: dict  # the table's `protocol:` keys at this scale
+    sizes: dict  # protocol name: its sizes from them
     planners: tuple
     built: list  # `driver.build`: (cell indices, Program) of every program
     previous: dict | None  # the record an earlier call wrote on this device
@@ -493,16 +477,13 @@ class Table:
         spec = load_table(args.table)
         name = spec.get("name", Path(args.table).stem)
         todo = cells(spec, name, args.scale, args.runs, args.rows, args.devices)
-        settings = spec["scales"][args.scale].get("evaluate", {})
-        try:
-            evaluation.Settings(planners=(), **settings)
-        except (TypeError, ValueError) as e:
-            raise UsageError(f"table {name}, scale {args.scale}: evaluate: {e}") from None
+        settings = spec["scales"][args.scale].get("protocol", {})
+        sizes = protocol_sizes(name, args.scale, settings, {c.env for c in todo})
         path = Path(args.out) / f"{_file_name(name, args.scale)}.json"
         previous, evaluated = _previous(path), {} if args.overwrite else _evaluated(path)
         built = cli.interruptible(driver.build, [c.cfg for c in todo])  # every program's env and learner, once
         planners = tuple(spec.get("planners", ()))
-        return cls(args, console, spec, name, todo, settings, planners, built, previous, evaluated)
+        return cls(args, console, spec, name, todo, settings, sizes, planners, built, previous, evaluated)
 
     def plan_text(self) -> str:
         return f"table {self.name} ({self.args.scale}): " + "\n".join(plan_lines(self.todo, self.built, self.previous))
@@ -568,7 +549,7 @@ class Table:
 
     def _evaluate(self, index: list[int]) -> None:
         todo, rows = [self.todo[i] for i in index], [self.rows[i] for i in index]
-        _evaluate(todo, rows, self.planners, self.settings, self.plans)
+        _evaluate(todo, rows, self.planners, self.sizes, self.plans)
 
     def evaluate_late(self) -> None:
         """The cells an earlier call trained but stopped before evaluating, program by program."""
@@ -667,8 +648,13 @@ def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
     return table.finish()
 
 
+def _shown() -> tuple[str, ...]:
+    return tuple(dict.fromkeys(k for name in REPORTS.names() for k in REPORTS.get(name).shown))
+
+
 def _brief(result: dict) -> dict:
-    keep = {k: result[k] for k in (*SUMMARY, "env_steps", "seconds") if k in result}
+    """What a table keeps of a cell's evaluation: its protocol's figures (`REPORTS`), the smoothness'."""
+    keep = {k: result[k] for k in (*REPORTS.get(result["protocol"]).figures, "env_steps", "seconds") if k in result}
     for k in ("rho_joint", "rho_cartesian", "configs_compared"):
         if k in result.get("smoothness", {}):
             keep[k] = result["smoothness"][k]

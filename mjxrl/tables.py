@@ -1,6 +1,18 @@
-"""Evaluation results as markdown, the papers' figures (`mjxrl.papers`) beside ours."""
+"""Evaluation results as markdown, the papers' figures (`mjxrl.papers`) beside ours: the app's half of
+each evaluation protocol (`Report`, registered under the protocol's name in `mjxrl.registry.REPORTS`)."""
+
+from collections.abc import Callable
+from typing import NamedTuple
 
 from mjxrl import papers
+
+
+class Report(NamedTuple):
+    """What the app shows of a protocol's results."""
+
+    markdown: Callable[[dict], list[str]]  # an evaluation's result -> the lines of its evaluation.md
+    figures: tuple[str, ...] = ()  # the figures a table keeps of each cell (its mean and spread over seeds)
+    shown: tuple[str, ...] = ()  # those of them a table's markdown shows, where measured
 
 
 def _fmt(x) -> str:
@@ -92,10 +104,36 @@ def generic(result: dict) -> list[str]:
     return lines + ["| figure | value |", "| --- | --- |"] + [f"| {k} | {v:.4g} |" for k, v in rows]
 
 
-# protocol name (`envs.base.Protocol.name`) -> its markdown; a protocol not listed gets `generic`
-BY_PROTOCOL = {"safety": lambda r: safety(r) + smoothness(r), "primitives": primitive_evaluation}
+SAFETY = Report(
+    lambda r: safety(r) + smoothness(r),
+    (
+        "rho_find",
+        "rho_collide",
+        "rho_joint",  # the smoothness', where the planners ran
+        "rho_cartesian",
+        "collide_episodes",
+        "configs_found",
+        "mean_jd_success",
+        "mean_cd_success",
+    ),
+    ("rho_find", "rho_collide", "rho_joint", "rho_cartesian"),
+)
+PRIMITIVES = Report(
+    primitive_evaluation,
+    (
+        "success_rate",  # means over the primitives, and the worst of them
+        "dist_err_cm",
+        "angle_err_deg",
+        "worst_dist_err_cm",
+        "worst_angle_err_deg",
+        "worst_success_rate",
+        "payload_grid_worst_success_rate",  # a payload-conditioned policy's worst primitive over the payload grid
+    ),
+    ("success_rate", "dist_err_cm", "angle_err_deg"),
+)
+GENERIC = Report(generic, ("success_rate", "mean_return"), ("success_rate", "mean_return"))
 
 
-def markdown(result: dict) -> str:
-    """The evaluation file's markdown, by the protocol that produced it."""
-    return "\n".join(BY_PROTOCOL.get(result["protocol"], generic)(result)) + "\n"
+def markdown(result: dict, report: Report) -> str:
+    """The evaluation file's markdown, by the report of the protocol that produced it."""
+    return "\n".join(report.markdown(result)) + "\n"

@@ -184,11 +184,13 @@ def _bad_values(annotation) -> list[str]:
 def _commands():
     """(command, spec, sections, words it needs) of every command but `train`, from the doors' own parse."""
     from mjxrl import evaluate, export, navigation, plan, plot, reproduction
+    from mjxrl.registry import ENVS
     from planners import grid_vi
     from planners.sampling import PlannerConfig
 
+    sizes = dict.fromkeys(ENVS.get(e).evaluation.sizes for e in ENVS.names())  # each protocol's keys
     return [
-        ("evaluate", evaluate.EvaluateArgs, {"planner": PlannerConfig()}),
+        *[("evaluate", evaluate.EvaluateArgs, {"planner": PlannerConfig(), "protocol": k()}) for k in sizes],
         ("export", export.ExportArgs, {}),
         ("navigate", navigation.NavigateArgs, {"grid": grid_vi.GridConfig()}),
         ("plan grid", plan.GridArgs, {"grid": grid_vi.GridConfig()}),

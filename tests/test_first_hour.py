@@ -257,9 +257,10 @@ def test_stage_lines_move_while_a_batch_runs_and_say_when_they_run_past_the_esti
 
 
 def test_rates_fit_a_line_through_the_sizes_seen_and_start_from_the_cpus(tmp_path):
-    rates = progress.Rates(tmp_path / "rates.json")
-    total, each, source = rates.estimate([("prm planning", 500), ("rho_find episodes", 5000)])
-    fixed, per = progress.CPU_RATES["prm planning"]
+    rates, priors = progress.Rates(tmp_path / "rates.json"), evaluation.priors("panda")  # protocol's, planners'
+    total, each, source = rates.estimate([("prm planning", 500), ("rho_find episodes", 5000)], priors)
+    fixed, per = progress.PLANNING_PRIORS["prm planning"]
+    assert each["rho_find episodes"] == pytest.approx(sum(np.multiply(priors["rho_find episodes"], (1, 5000))))
     assert source == "a 2-core CPU's rates" and each["prm planning"] == pytest.approx(fixed + 500 * per)
     assert total == pytest.approx(sum(each.values()))
     rates.record({"x": (10, 12.0)})
@@ -290,8 +291,9 @@ def test_small_evaluations_do_not_throw_the_default_evaluations_forecast(tmp_pat
         "rrt planning": 500,
         "prm planning": 500,
     }
-    total = progress.Rates(tmp_path / "rates.json").estimate(default)[0]
-    prior = progress.Rates(tmp_path / "none.json").estimate(default)[0]
+    priors = evaluation.priors("panda")
+    total = progress.Rates(tmp_path / "rates.json").estimate(default, priors)[0]
+    prior = progress.Rates(tmp_path / "none.json").estimate(default, priors)[0]
     assert prior / 2 <= total <= prior * 2, (total, prior)
     fits = {stage: progress._line(runs, None) for stage, runs in small.items()}  # the old forecast
     assert sum(f[0] + f[1] * dict(default)[stage] for stage, f in fits.items()) > 60 * 60
@@ -299,12 +301,16 @@ def test_small_evaluations_do_not_throw_the_default_evaluations_forecast(tmp_pat
 
 def test_evaluate_reports_its_stages_and_counts_the_planners_in_its_time(tiny_panda_run, capsys):
     out = tiny_panda_run / "eval" / "first.json"
-    args = ["n_configs=6", "repeats=2", "safety_configs=6", "seed_index=0", "batch=8", "planners=rrt,prm"]
+    args = ["protocol.n_configs=6", "protocol.repeats=2", "protocol.safety_configs=6", "protocol.batch=8"]
+    args += ["seed_index=0", "planners=rrt,prm"]
     args += ["planner.nodes=128", "planner.roadmap_nodes=64", "planner.radius=3.0", "planner.max_iters=200"]
     args += ["planner.shortcut_tries=8", "planner.ik_seeds=8", "planner.goals=2", "planner.path_capacity=32"]
     assert evaluate.main([f"run={tiny_panda_run}", *args, f"out={out}"]) == 0
     err = capsys.readouterr().err
-    assert re.search(r"\(smoothness\), in batches of 8; about [\d.]+ (s|min) \(", " ".join(err.split())), err
+    assert re.search(
+        r"in batches of 8, rrt, prm on the 6 configurations \(smoothness\); about [\d.]+ (s|min) \(",
+        " ".join(err.split()),
+    ), err
     for stage in ("rho_find episodes: 8/12", "rho_find episodes: 12/12", "rho_collide episodes: 6/6"):
         assert stage in err, err
     assert "rrt planning: 6/6" in err and "prm planning: 6/6" in err, err
@@ -446,7 +452,7 @@ def test_every_command_has_help_listing_its_keys_with_defaults(capsys):
 
     for main, keys in (
         (train.main, ["seed=0", "algo.total_steps=200000", "env.max_speed=0.2", "run_dir="]),
-        (evaluate.main, ["run=DIR", "n_configs=500", "planner.nodes=1024"]),
+        (evaluate.main, ["run=DIR", "protocol.n_configs=500", "protocol.runs=100", "planner.nodes=1024"]),
         (export.main, ["format=onnx", "seed_index=0"]),
         (plan.main, ["planner=rrtc", "map=FILE", "grid.discount=0.95"]),
         (navigate.main, ["variant=no_payload", "sensing=1.5", "radius=0.185", "payload=none", "grid.slip=0.0"]),

@@ -168,3 +168,21 @@ def test_a_wheel_installs_whole_and_reproduces_outside_the_checkout(tmp_path):
     )
     assert out.returncode == 0, out.stderr[-2000:]
     assert "table safety (smoke): 8 cells in 2 program(s)" in out.stdout + out.stderr, out.stdout[-2000:]
+
+
+def test_the_app_compares_no_protocol_by_name():
+    """What the app needs of an evaluation protocol it asks the protocol (`envs.base.Protocol`) or its
+    report (`mjxrl.registry.REPORTS`): no module of mjxrl/ compares a protocol's name, so a protocol is
+    one file and its registration (tests/test_env_protocol.py adds one)."""
+    from mjxrl.evaluation import protocols
+
+    names = {kind.name for kind, _ in protocols()}
+    assert {"safety", "primitives", "episodes"} <= names
+    found = []
+    for path in sorted((ROOT / "mjxrl").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Compare):
+                sides = [node.left, *node.comparators]
+                hits = [s.value for s in sides if isinstance(s, ast.Constant) and s.value in names]
+                found += [f"{path.relative_to(ROOT)}:{node.lineno} compares {h!r}" for h in hits]
+    assert not found, found

@@ -44,8 +44,9 @@ def test_plot_compares_runs_with_a_band_over_seeds(tmp_path):
 
 
 def _evaluate_video(run_dir, env: dict, *words: str) -> subprocess.CompletedProcess:
-    """`python -m mjxrl.evaluate run=DIR runs=5 video=true video_episodes=1 WORDS` under `env`."""
-    argv = [sys.executable, "-m", "mjxrl.evaluate", f"run={run_dir}", "runs=5", "video=true", "video_episodes=1"]
+    """`python -m mjxrl.evaluate run=DIR protocol.runs=5 video=true video_episodes=1 WORDS` under `env`."""
+    argv = [sys.executable, "-m", "mjxrl.evaluate", f"run={run_dir}", "protocol.runs=5", "video=true"]
+    argv.append("video_episodes=1")
     return subprocess.run([*argv, *words], capture_output=True, text=True, cwd=ROOT, env=env)
 
 

@@ -146,7 +146,7 @@ rows:
 scales:
   smoke:
     train: [{train}]
-    evaluate: {{runs: 2}}
+    protocol: {{runs: 2}}
 """
 
 
@@ -172,7 +172,7 @@ def test_a_table_over_two_processes_splits_its_cells_and_each_evaluates_as_alone
         cell = cells / f"seed{seed}"
         assert json.loads((cell / "train_eval.json").read_text())["cells_in_program"] == 2
         alone = tmp_path / f"alone{seed}.json"
-        assert evaluate.main([f"run={cell}", "runs=2", f"out={alone}"]) == 0
+        assert evaluate.main([f"run={cell}", "protocol.runs=2", f"out={alone}"]) == 0
         split, mine = json.loads((cell / "evaluation.json").read_text()), json.loads(alone.read_text())
         assert split["primitives"] == mine["primitives"] and split["success_rate"] == mine["success_rate"]
 

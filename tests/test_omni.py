@@ -1,7 +1,5 @@
 """The omni base: drive kinematics, the MJX model against them, payload effects, the primitive task."""
 
-from types import SimpleNamespace
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -189,11 +187,11 @@ def test_a_conditioned_policy_is_measured_over_the_payload_grid():
     from mjxrl import primitives
 
     act = primitives.kinematic().act  # reads the first three observations only
-    settings = SimpleNamespace(runs=2, seed=0)
+    sizes = evaluation.Sizes(runs=2)
     env = OmniPrimitive(PrimitiveConfig(primitives="forward_1m,left_25cm", start_noise=0.02))
     cond = OmniPrimitive(PrimitiveConfig(primitives="forward_1m,left_25cm", start_noise=0.02, payload_max=5.0))
     bare = evaluation.table(env, act, 2, 0)
-    result = evaluation.evaluate(cond, act, settings)
+    result = evaluation.evaluate(cond, act, sizes, 0)
     grid = result["payload_grid"]
     assert len(grid) == 9 and "2.5 kg at (0.1, 0.05) m" in grid
     at_zero = grid["0 kg at (0, 0) m"]
@@ -202,3 +200,19 @@ def test_a_conditioned_policy_is_measured_over_the_payload_grid():
     assert abs(grid["5 kg at (0.1, 0.05) m"]["dist_err_cm"] - at_zero["dist_err_cm"]) > 1e-4
     worst = min(g["worst_success_rate"] for g in grid.values())
     assert result["payload_grid_worst_success_rate"] == worst
+
+
+def test_the_forecast_counts_the_envs_own_primitives_and_its_payload_grid():
+    """The stages an evaluation forecasts come from the env's config: one primitive is 100 episodes, not
+    eight primitives' 800; a conditioned env adds its payload grid (nine payloads up to 5 kg)."""
+    from mjxrl import evaluation
+
+    settings = evaluation.Settings()
+    one = PrimitiveConfig(primitives="forward_1m")
+    assert evaluation.stages(settings, "omni_primitive", one) == [("primitive episodes", 100)]
+    cond = PrimitiveConfig(primitives="forward_1m,left_25cm", payload_max=5.0)
+    assert evaluation.stages(settings, "omni_primitive", cond) == [
+        ("primitive episodes", 200),
+        ("payload grid episodes", 1800),
+    ]
+    assert "100 runs of each of 1 primitives" in evaluation.describe(settings, "omni_primitive", "x", one)

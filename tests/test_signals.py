@@ -88,7 +88,8 @@ def test_export_stops_within_two_seconds_in_any_phase(tiny_panda_run, tmp_path, 
 
 
 def test_evaluate_stops_within_two_seconds_while_it_runs_episodes(tiny_panda_run, tmp_path):
-    words = ["mjxrl.evaluate", f"run={tiny_panda_run}", "n_configs=200", "repeats=10", "planners=none"]
+    words = ["mjxrl.evaluate", f"run={tiny_panda_run}", "protocol.n_configs=200", "protocol.repeats=10"]
+    words.append("planners=none")
     _clean(*_stop(words, "rho_find episodes", signal.SIGTERM, tmp_path, after=1.0), status=143)
 
 
@@ -115,7 +116,7 @@ rows:
 scales:
   smoke:
     train: [{train}]
-    evaluate: {{n_configs: 200, repeats: 10, safety_configs: 200, batch: 500}}
+    protocol: {{n_configs: 200, repeats: 10, safety_configs: 200, batch: 500}}
 """
 
 

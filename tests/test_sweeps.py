@@ -68,7 +68,7 @@ planners: [rrt]
 scales:
   smoke:
     train: [{train}]
-    evaluate: {{n_configs: 2, repeats: 2, safety_configs: 2, batch: 8}}
+    protocol: {{n_configs: 2, repeats: 2, safety_configs: 2, batch: 8}}
 """
 
 
@@ -152,8 +152,8 @@ def test_a_table_in_one_program_stops_continues_and_ends_as_its_cells_alone(opti
 
     monkeypatch.setattr(smoothness.batches, "solve_batches", no_planning)
     for cell in (ours, other):
-        settings = dict(n_configs=2, repeats=2, safety_configs=2, batch=8, planners=("rrt",))
-        alone = evaluation.evaluate_run(cell, evaluation.Settings(**settings), plans=plans)
+        sizes = evaluation.protocol("panda").sizes(n_configs=2, repeats=2, safety_configs=2, batch=8)
+        alone = evaluation.evaluate_run(cell, evaluation.Settings(protocol=sizes, planners=("rrt",)), plans=plans)
         lane = json.loads((cell / "evaluation.json").read_text())
         for k in ("rho_find", "rho_collide", "configs_found", "mean_jd_success", "mean_cd_success", "reward"):
             assert lane[k] == (
@@ -271,7 +271,7 @@ rows:
 scales:
   smoke:
     train: [{train}]
-    evaluate: {{runs: 2}}
+    protocol: {{runs: 2}}
 """
 
 

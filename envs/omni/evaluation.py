@@ -6,16 +6,26 @@ once per run; per primitive the mean final distance error (cm), mean final angle
 `success_angle`), as the hierarchical navigation paper's Table 1 reports its primitives.
 """
 
+import dataclasses
 from collections.abc import Callable
-from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from envs import episodes
-from envs.base import Protocol
+from envs.base import Protocol, check_sizes
 from robots.omni import PRIMITIVE_INDEX
+
+
+@dataclasses.dataclass(frozen=True)
+class Sizes:
+    """The protocol's sizes (`protocol.*` keys)."""
+
+    runs: int = 100  # runs of each primitive (the paper: 100 for most, 50 for some)
+
+    def __post_init__(self):
+        check_sizes(self)
 
 
 def _problems(env, runs: int, seed: int) -> dict:
@@ -57,23 +67,24 @@ def table(env, act: Callable, runs: int, seed: int, payload=None) -> dict:
     return out
 
 
-def evaluate(env, act: Callable, settings: Any, progress=None) -> dict:
-    """The table of `table` with `settings.runs` runs a primitive from `settings.seed`, and its summary."""
-    total = settings.runs * len(env.primitive_names)
+def evaluate(env, act: Callable, sizes: Sizes, seed: int, progress=None) -> dict:
+    """The table of `table` with `sizes.runs` runs a primitive from `seed`, and its summary (a
+    conditioned env's over the payload grid too)."""
+    total = sizes.runs * len(env.primitive_names)
     if progress is not None:
         progress("primitive episodes", 0, total)
-    rows = table(env, act, settings.runs, settings.seed)
+    rows = table(env, act, sizes.runs, seed)
     if progress is not None:
         progress("primitive episodes", total, total)
     return {
         "payload_mass": env.config.payload_mass,
-        "runs": settings.runs,
+        "runs": sizes.runs,
         "success_distance": env.config.success_distance,
         "success_angle": env.config.success_angle,
         "primitives": rows,
         **_summary(rows),
         "payload_max": env.config.payload_max,
-        **(_payload_grid(env, act, settings) if env.config.conditioned else {}),
+        **(_payload_grid(env, act, sizes.runs, seed, progress) if env.config.conditioned else {}),
     }
 
 
@@ -90,26 +101,50 @@ def _summary(rows: dict) -> dict:
     }
 
 
-def _payload_grid(env, act: Callable, settings: Any) -> dict:
-    grid = {}
-    for payload in PAYLOAD_GRID:
-        if payload[0] > env.config.payload_max:
-            continue
-        summary = _summary(table(env, act, settings.runs, settings.seed, payload))
+def _grid(config) -> list[tuple[float, float, float]]:
+    return [p for p in PAYLOAD_GRID if p[0] <= config.payload_max] if config.conditioned else []
+
+
+def _payload_grid(env, act: Callable, runs: int, seed: int, progress=None) -> dict:
+    grid, payloads = {}, _grid(env.config)
+    total = runs * len(env.primitive_names) * len(payloads)
+    for i, payload in enumerate(payloads):
+        if progress is not None:
+            progress("payload grid episodes", i * total // len(payloads), total)
+        summary = _summary(table(env, act, runs, seed, payload))
         keep = ("success_rate", "dist_err_cm", "angle_err_deg", "worst_success_rate")
         grid[f"{payload[0]:g} kg at ({payload[1]:g}, {payload[2]:g}) m"] = {k: summary[k] for k in keep}
+    if progress is not None:
+        progress("payload grid episodes", total, total)
     return {
         "payload_grid": grid,
         "payload_grid_worst_success_rate": min(g["worst_success_rate"] for g in grid.values()),
     }
 
 
-def video_starts(env, settings: Any, k: int):
+def video_starts(env, sizes: Sizes, seed: int, k: int):
     """One episode of each primitive in turn, from the evaluation's seed."""
     names = env.primitive_names
     index = np.asarray([PRIMITIVE_INDEX[names[i % len(names)]] for i in range(k)])
-    keys = jax.random.split(jax.random.PRNGKey(settings.seed), k)
+    keys = jax.random.split(jax.random.PRNGKey(seed), k)
     return jax.vmap(env.reset_to)(jax.vmap(env.problem)(index, keys), keys)
 
 
-PROTOCOL = Protocol("primitives", evaluate, video_starts)  # the navigation paper's Table 1
+def stages(config, sizes: Sizes) -> list[tuple[str, int]]:
+    """The env's own primitives (`env.primitives`), and the payload grid of a conditioned one."""
+    episodes = sizes.runs * len(config.names())
+    grid = [("payload grid episodes", episodes * len(_grid(config)))] if _grid(config) else []
+    return [("primitive episodes", episodes), *grid]
+
+
+def work(config, sizes: Sizes) -> str:
+    grid = f", and at each of {len(_grid(config))} payloads" if _grid(config) else ""
+    return f"{sizes.runs} runs of each of {len(config.names())} primitives{grid}"
+
+
+def summary(result: dict) -> str:
+    return f"success {result['success_rate']:.3f} over {len(result['primitives'])} primitives"
+
+
+# the navigation paper's Table 1
+PROTOCOL = Protocol("primitives", Sizes, evaluate, video_starts, stages, {}, work, summary)

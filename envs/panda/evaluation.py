@@ -12,14 +12,26 @@ model (`robots.collision`); with `env.collision_ends` (the default) an episode h
 
 import dataclasses
 from collections.abc import Callable
-from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from envs import episodes
-from envs.base import Protocol
+from envs.base import Protocol, check_sizes
+
+
+@dataclasses.dataclass(frozen=True)
+class Sizes:
+    """The protocol's sizes (`protocol.*` keys); the defaults are the thesis'."""
+
+    n_configs: int = 500  # configurations of rho_find (thesis: 500)
+    repeats: int = 10  # runs of each configuration (thesis: 10)
+    safety_configs: int = 1000  # configurations of rho_collide, one run each (thesis: 1000)
+    batch: int = 5000  # episodes per compiled call
+
+    def __post_init__(self):
+        check_sizes(self)
 
 
 def configuration_keys(seed: int, n: int, repeats: int) -> tuple[jax.Array, jax.Array]:
@@ -89,19 +101,18 @@ def run_problems(run, problems: dict, start_keys: jax.Array, size: int, progress
     return {k: np.concatenate([p[k] for p in parts], axis=axis) for k in parts[0]}
 
 
-def evaluate(env, act: Callable, settings: Any, progress=None) -> dict:
-    """rho_find and rho_collide of `act(obs [B, D]) -> [B, A]`, with per-configuration figures.
-
-    `settings`: seed, n_configs, repeats, safety_configs, batch. `progress(stage, done, total)` is
-    called before the first batch (done 0) and after every batch.
+def evaluate(env, act: Callable, sizes: Sizes, seed: int, progress=None) -> dict:
+    """rho_find and rho_collide of `act(obs [B, D]) -> [B, A]` on the configurations of `seed`, with
+    per-configuration figures. `progress(stage, done, total)` is called before the first batch (done
+    0) and after every batch.
     """
-    n, r, m = settings.n_configs, settings.repeats, settings.safety_configs
+    n, r, m = sizes.n_configs, sizes.repeats, sizes.safety_configs
     report = (lambda stage: lambda d, t: progress(stage, d, t)) if progress else (lambda stage: None)
-    problems, starts = configurations(env, settings.seed, n, r)
+    problems, starts = configurations(env, seed, n, r)
     repeated = jax.tree.map(lambda x: jnp.repeat(x, r, axis=0), problems)
-    run, size = runner(env, act), min(settings.batch, max(n * r, m))
+    run, size = runner(env, act), min(sizes.batch, max(n * r, m))
     find = run_problems(run, repeated, starts, size, report("rho_find episodes"))
-    safe_keys, safe_starts = safety_keys(settings.seed, m)
+    safe_keys, safe_starts = safety_keys(seed, m)
     safe_problems = jax.jit(jax.vmap(env.sample_problem))(safe_keys)
     safe = run_problems(run, safe_problems, safe_starts, size, report("rho_collide episodes"))
     return figures(env.config, find, safe, n, r, m)
@@ -113,13 +124,13 @@ def safety_keys(seed: int, m: int) -> tuple[jax.Array, jax.Array]:
     return jax.random.split(jax.random.fold_in(key_safe, 0), m), jax.random.split(jax.random.fold_in(key_safe, 1), m)
 
 
-def evaluate_lanes(env, policy: Callable, states, values: dict, settings: Any, progress=None) -> list[dict]:
+def evaluate_lanes(env, policy: Callable, states, values: dict, sizes: Sizes, seed: int, progress=None) -> list[dict]:
     """`evaluate` of C trained policies at once, the cells of one program: lane c runs the deterministic
     `policy(states[c], obs)` on `env.with_values(values[c])` (its scene, reward, speed, ...), every
     lane on the configurations its own env draws from the same seed. One compiled program runs every
     lane's episodes (the weights and values its inputs), `batch` episodes a call over all lanes; the
     figures are those of `evaluate` on each cell alone (tests/test_sweeps.py)."""
-    n, r, m = settings.n_configs, settings.repeats, settings.safety_configs
+    n, r, m = sizes.n_configs, sizes.repeats, sizes.safety_configs
     lanes = int(jax.tree.leaves(states)[0].shape[0])
     report = (lambda stage: lambda d, t: progress(stage, d, t)) if progress else (lambda stage: None)
     mapped = 0 if values else None  # values: {} where the lanes differ only in their weights
@@ -137,12 +148,12 @@ def evaluate_lanes(env, policy: Callable, states, values: dict, settings: Any, p
         return jax.vmap(lane, in_axes=(0, 0, mapped))(problems, states, values)
 
     draw, run = jax.jit(draw), jax.jit(run)
-    problem_keys, starts = configuration_keys(settings.seed, n, r)
+    problem_keys, starts = configuration_keys(seed, n, r)
     repeated = jax.tree.map(lambda x: jnp.repeat(x, r, axis=1), draw(problem_keys))
-    size = max(1, min(settings.batch, max(n * r, m)) // lanes)
+    size = max(1, min(sizes.batch, max(n * r, m)) // lanes)
     go = lambda problems, keys: run(problems, keys, states, values)  # noqa: E731
     find = run_problems(go, repeated, starts, size, report("rho_find episodes"), axis=1)
-    safe_keys, safe_starts = safety_keys(settings.seed, m)
+    safe_keys, safe_starts = safety_keys(seed, m)
     safe = run_problems(go, draw(safe_keys), safe_starts, size, report("rho_collide episodes"), axis=1)
     out = []
     for c in range(lanes):
@@ -194,15 +205,34 @@ def figures(config, find: dict, safe: dict, n: int, r: int, m: int) -> dict:
     }
 
 
-def video_starts(env, settings: Any, k: int):
+def video_starts(env, sizes: Sizes, seed: int, k: int):
     """The first run of each of the first `k` rho_find configurations (batched State)."""
-    problem_keys, start_keys = configuration_keys(settings.seed, settings.n_configs, settings.repeats)
+    problem_keys, start_keys = configuration_keys(seed, sizes.n_configs, sizes.repeats)
     problems = jax.jit(jax.vmap(env.sample_problem))(problem_keys[:k])
-    return jax.vmap(env.reset_to)(problems, start_keys[: k * settings.repeats : settings.repeats])
+    return jax.vmap(env.reset_to)(problems, start_keys[: k * sizes.repeats : sizes.repeats])
 
 
 def nan_none(x: np.ndarray) -> list:
     return [None if not np.isfinite(v) else float(v) for v in x]
 
 
-PROTOCOL = Protocol("safety", evaluate, video_starts, evaluate_lanes)  # thesis Tables 5.4, 5.5 (and smoothness 5.1-5.3)
+def stages(config, sizes: Sizes) -> list[tuple[str, int]]:
+    return [("rho_find episodes", sizes.n_configs * sizes.repeats), ("rho_collide episodes", sizes.safety_configs)]
+
+
+# (fixed seconds, seconds an episode) on a 2-core CPU, from the default `evaluate` of a Panda SAC run
+# (500 x 10 rho_find episodes, 1000 rho_collide; warm: 16 and 9 s) with a first run's compilation fixed
+PRIORS = {"rho_find episodes": (12.0, 0.0062), "rho_collide episodes": (0.0, 0.018)}
+
+
+def work(config, sizes: Sizes) -> str:
+    rho = f"{sizes.n_configs} configurations x {sizes.repeats} runs (rho_find), {sizes.safety_configs} (rho_collide)"
+    return f"{rho}, in batches of {sizes.batch}"
+
+
+def summary(result: dict) -> str:
+    return f"rho_find {result['rho_find']:.3f}  rho_collide {result['rho_collide']:.3f}"
+
+
+# thesis Tables 5.4, 5.5 (and, with the planners, smoothness 5.1-5.3)
+PROTOCOL = Protocol("safety", Sizes, evaluate, video_starts, stages, PRIORS, work, summary, evaluate_lanes)

@@ -20,16 +20,16 @@ scales:
   gpu:
     train: [algo.num_envs=2048, algo.unroll_length=10, algo.num_minibatches=8, algo.update_epochs=4, algo.desired_kl=0.01,
             algo.total_steps=32000000, algo.num_chunks=40, algo.discount=0.97, eval_episodes=1024]
-    evaluate: {runs: 100}
+    protocol: {runs: 100}
   cpu:                            # one seed, no payload: about 40 minutes on two cores
     train: [algo.num_envs=128, algo.unroll_length=10, algo.num_minibatches=4, algo.update_epochs=8,
             algo.total_steps=300000, algo.num_chunks=10, algo.discount=0.97, eval_episodes=64]
-    evaluate: {runs: 100}
+    protocol: {runs: 100}
     seeds: [0]
     rows:
       no_payload: [env.precision_c=0.03, env.start_noise=0.02, algo.state_dependent_std=true]
   smoke:
     train: [algo.num_envs=8, algo.unroll_length=10, algo.num_minibatches=2, algo.update_epochs=1,
             algo.total_steps=160, algo.num_chunks=2, eval_episodes=8]
-    evaluate: {runs: 4}
+    protocol: {runs: 4}
     seeds: [0]

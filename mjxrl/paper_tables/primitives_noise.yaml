@@ -21,9 +21,9 @@ scales:
   gpu:                            # the primitives table's gpu settings, 16 M steps a cell (about 270 s a row on an H200)
     train: [algo.num_envs=2048, algo.unroll_length=10, algo.num_minibatches=8, algo.update_epochs=4, algo.desired_kl=0.01,
             algo.total_steps=16000000, algo.num_chunks=20, algo.discount=0.97, eval_episodes=1024]
-    evaluate: {runs: 100}
+    protocol: {runs: 100}
   smoke:
     train: [algo.num_envs=8, algo.unroll_length=10, algo.num_minibatches=2, algo.update_epochs=1,
             algo.total_steps=160, algo.num_chunks=2, eval_episodes=8]
-    evaluate: {runs: 4}
+    protocol: {runs: 4}
     seeds: [0]

@@ -15,12 +15,12 @@ scales:
   gpu:
     train: [algo.num_envs=128, algo.total_steps=1000000, algo.buffer_size=500000, algo.batch_size=1024,
             algo.grad_updates_per_step=4, algo.num_chunks=10, eval_episodes=256]
-    evaluate: {n_configs: 500, repeats: 10, safety_configs: 1000, batch: 5000}
+    protocol: {n_configs: 500, repeats: 10, safety_configs: 1000, batch: 5000}
   cpu:                            # under an hour on two cores: every scene, SAC, both rows, one seed: one program
     # of 12 lanes. Both rows train the thesis' networks with 32 arms (its update costs a fifth of the default
     # network's, the step a third: found one cell at a time, benchmarks/README.md); rows differ in traced keys.
     train: [algo.num_envs=32, algo.total_steps=300000, algo.num_chunks=10, eval_episodes=64]
-    evaluate: {n_configs: 100, repeats: 4, safety_configs: 200, batch: 1000}
+    protocol: {n_configs: 100, repeats: 4, safety_configs: 200, batch: 1000}
     algos: [sac]
     seeds: [0]
     rows:
@@ -29,7 +29,7 @@ scales:
   smoke:
     train: [algo.num_envs=4, algo.total_steps=200, algo.num_chunks=2, algo.learning_starts=0,
             algo.batch_size=16, algo.buffer_size=400, algo.grad_updates_per_step=1, eval_episodes=4]
-    evaluate: {n_configs: 3, repeats: 2, safety_configs: 4, batch: 64}
+    protocol: {n_configs: 3, repeats: 2, safety_configs: 4, batch: 64}
     envs: [panda, panda_cuboid]
     algos: [sac]
     seeds: [0, 1]

@@ -30,7 +30,7 @@ scales:
                  algo.grad_updates_per_step=4, algo.num_chunks=10]
       td3: *off
       ddpg: *off
-    evaluate: {n_configs: 500, repeats: 10, safety_configs: 1000, batch: 5000}
+    protocol: {n_configs: 500, repeats: 10, safety_configs: 1000, batch: 5000}
   cpu:                            # under an hour on two cores: SAC at every reward and speed (the thesis' rows and
                                   # the same with our progress shaping, `_shaped`), PPO, TD3 and DDPG at const 0.2
     train: [network=thesis, eval_episodes=64]
@@ -39,7 +39,7 @@ scales:
       sac: &off_cpu [algo.num_envs=32, algo.total_steps=250000, algo.num_chunks=10]
       td3: *off_cpu
       ddpg: *off_cpu
-    evaluate: {n_configs: 200, repeats: 5, safety_configs: 50, batch: 1000}
+    protocol: {n_configs: 200, repeats: 5, safety_configs: 50, batch: 1000}
     seeds: [0]
     rows:
       const_0.1: [env.reward=const, env.max_speed=0.1]
@@ -73,7 +73,7 @@ scales:
   smoke:
     train: [algo.num_envs=4, algo.total_steps=200, algo.num_chunks=2, algo.learning_starts=0, algo.batch_size=16,
             algo.buffer_size=400, algo.grad_updates_per_step=1, eval_episodes=4]
-    evaluate: {n_configs: 3, repeats: 2, safety_configs: 4, batch: 64}
+    protocol: {n_configs: 3, repeats: 2, safety_configs: 4, batch: 64}
     algos: [sac]
     seeds: [0]
     rows:
