@@ -26,7 +26,15 @@ from pathlib import Path
 from typing import Any
 
 import mjxrl
-from mjxrl.errors import REQUIRED, RESUME_HINT, Interrupted, UsageError, parse_cell, required  # noqa: F401 (the doors' names)
+from mjxrl.errors import (  # noqa: F401 (the doors' names for them)
+    REQUIRED,
+    RESUME_HINT,
+    Interrupted,
+    UsageError,
+    interruptible,
+    parse_cell,
+    required,
+)
 from mjxrl.supervise import peer_failed, supervise
 
 
@@ -264,29 +272,6 @@ def own_process(main: Callable[[], int]) -> int:
 def _terminate(signum, frame):  # a scheduler's SIGTERM is handled as Ctrl-C, its status kept
     _STOPPED_BY["status"] = 143
     raise KeyboardInterrupt
-
-
-def interruptible(fn: Callable, *args, **kwargs):
-    """`fn(*args, **kwargs)` on a thread of its own while this one waits, so that Ctrl-C (which Python
-    delivers only between its own steps, never inside a compilation or an XLA call) stops the wait
-    at once; the thread is left to the process's end (a command ends with `os._exit`)."""
-    if threading.current_thread() is not threading.main_thread():
-        return fn(*args, **kwargs)
-    out: dict = {}
-
-    def run():
-        try:
-            out["value"] = fn(*args, **kwargs)
-        except BaseException as e:  # noqa: BLE001 (re-raised in the caller's thread)
-            out["error"] = e
-
-    worker = threading.Thread(target=run, daemon=True, name=getattr(fn, "__name__", "work"))
-    worker.start()
-    while worker.is_alive():
-        worker.join(0.05)
-    if "error" in out:
-        raise out["error"]
-    return out["value"]
 
 
 def main(body: Callable[[list[str]], int | None], usage: Callable[[], str], argv: list[str] | None = None) -> int:

@@ -30,7 +30,7 @@ from rich.progress import BarColumn, Progress, TextColumn
 
 from mjxrl import config, curves, distributed, report, runs
 from mjxrl.checkpoint import Checkpointer
-from mjxrl.cli import Interrupted, UsageError, interruptible
+from mjxrl.errors import Interrupted, UsageError, interruptible
 from mjxrl.logger import RunLogger
 from mjxrl.program import Program, plan
 

@@ -38,14 +38,15 @@ import jax.numpy as jnp
 import numpy as np
 
 from envs import episodes
-from mjxrl import cli, curves, policies, primitives, video
+from mjxrl import curves, policies, primitives, video
+from mjxrl.errors import UsageError, parse_cell, required
 from planners import grid_vi, maps
 from robots import omni, omni_model
 
 
 @dataclasses.dataclass(frozen=True)
 class NavigateArgs:
-    map: Path = cli.required("FILE")  # an ASCII .txt map or a ROS map_server .yaml (see planners/maps.py)
+    map: Path = required("FILE")  # an ASCII .txt map or a ROS map_server .yaml (see planners/maps.py)
     variant: str = "no_payload"  # a name in the primitive library, `kinematic`, or a policy bundle directory
     n: int = 1  # runs, in lockstep
     start: str | None = None  # r,c; default: the map's S mark, else a random free cell per run
@@ -67,7 +68,7 @@ class NavigateArgs:
             raise ValueError("obstacles, sensing and radius must be >= 0")
         for key in ("start", "goal"):
             if getattr(self, key) is not None:
-                cli.parse_cell(getattr(self, key), key)
+                parse_cell(getattr(self, key), key)
         if self.payload is not None:
             parse_payload(self.payload)
 
@@ -112,19 +113,19 @@ def _endpoints(m: maps.Map, args: NavigateArgs, rng: np.random.Generator, n: int
     fixed = {}
     for key, mark in (("start", "S"), ("goal", "G")):
         given = getattr(args, key)
-        cell = cli.parse_cell(given, key) if given is not None else m.marks.get(mark)
+        cell = parse_cell(given, key) if given is not None else m.marks.get(mark)
         if cell is not None:
             r, c = cell
             if not (0 <= r < h and 0 <= c < w) or m.occupied[r, c]:
-                raise cli.UsageError(f"{key} {r},{c} is outside the {h} x {w} map or occupied")
+                raise UsageError(f"{key} {r},{c} is outside the {h} x {w} map or occupied")
             if blocked[r, c]:
-                raise cli.UsageError(
+                raise UsageError(
                     f"{key} {r},{c} is within the base's radius ({args.radius} m) of an obstacle; "
                     f"pick a cell at least two cells from any '#'"
                 )
             fixed[key] = (r, c)
     if "start" in fixed and "goal" in fixed and not maps.reachable(blocked, fixed["start"])[fixed["goal"]]:
-        raise cli.UsageError(f"goal {fixed['goal']} cannot be reached from start {fixed['start']} by the base")
+        raise UsageError(f"goal {fixed['goal']} cannot be reached from start {fixed['start']} by the base")
     free = [tuple(c) for c in np.argwhere(~blocked)]
     starts, goals = [], []
     for _ in range(n):
@@ -140,7 +141,7 @@ def _endpoints(m: maps.Map, args: NavigateArgs, rng: np.random.Generator, n: int
             if goal is not None:
                 break
         else:
-            raise cli.UsageError(f"no start and goal cells connected for the base on map {args.map}")
+            raise UsageError(f"no start and goal cells connected for the base on map {args.map}")
         starts.append(start)
         goals.append(goal)
     return np.array(starts), np.array(goals)
@@ -457,7 +458,7 @@ def run(args: NavigateArgs, cfg: grid_vi.GridConfig, warn: Callable[[str], None]
     try:
         m = maps.load(args.map)
     except maps.MapError as e:
-        raise cli.UsageError(str(e)) from None
+        raise UsageError(str(e)) from None
     if Path(args.variant).is_dir():
         bundle = policies.load(Path(args.variant))
         env, act, source = bundle.env, bundle.act, args.variant

@@ -33,7 +33,7 @@ import yaml
 from rich.console import Console
 
 from mjxrl import cli, config, curves, distributed, driver, evaluation, papers, program, report, runs, runtime
-from mjxrl.cli import UsageError
+from mjxrl.errors import Interrupted, UsageError, interruptible, required
 from mjxrl.progress import Progress
 from mjxrl.registry import REPORTS
 
@@ -49,7 +49,7 @@ def _paper(paper: str | None, cell: "Cell") -> dict:
 
 @dataclasses.dataclass(frozen=True)
 class ReproduceArgs:
-    table: str = cli.required("NAME")  # a table of mjxrl/paper_tables/ (safety, smoothness, primitives) or a .yaml file
+    table: str = required("NAME")  # a table of mjxrl/paper_tables/ (safety, smoothness, primitives) or a .yaml file
     scale: str = "gpu"  # gpu | cpu | smoke: the budgets and sizes of the table's scale
     time_limit: float | None = None  # seconds; stop after saving at a chunk boundary (run again to go on)
     rows: tuple[str, ...] = ()  # only these rows of the table (comma-separated; none: every row)
@@ -331,7 +331,7 @@ def _evaluate(cells: list[Cell], rows: list[dict], planners: tuple, sizes: dict,
         progress = Progress()
         try:
             run_dirs = [c.cfg.run_dir for c in mine]
-            results = cli.interruptible(evaluation.evaluate_runs, run_dirs, e_args, progress=progress, plans=plans)
+            results = interruptible(evaluation.evaluate_runs, run_dirs, e_args, progress=progress, plans=plans)
         finally:
             progress.close()
     for cell, result in zip(mine, results, strict=True):
@@ -481,7 +481,7 @@ class Table:
         sizes = protocol_sizes(name, args.scale, settings, {c.env for c in todo})
         path = Path(args.out) / f"{_file_name(name, args.scale)}.json"
         previous, evaluated = _previous(path), {} if args.overwrite else _evaluated(path)
-        built = cli.interruptible(driver.build, [c.cfg for c in todo])  # every program's env and learner, once
+        built = interruptible(driver.build, [c.cfg for c in todo])  # every program's env and learner, once
         planners = tuple(spec.get("planners", ()))
         return cls(args, console, spec, name, todo, settings, sizes, planners, built, previous, evaluated)
 
@@ -560,7 +560,7 @@ class Table:
             try:
                 self._evaluate([late[k] for k in index])
             except KeyboardInterrupt:
-                raise cli.Interrupted(KEPT) from None
+                raise Interrupted(KEPT) from None
             self.write()
 
     def after(self, train: list[int], index: list[int], outcomes: list[dict]) -> None:
@@ -617,12 +617,12 @@ class Table:
         cfgs = [self.todo[i].cfg for i in train]
         try:
             driver.train(cfgs, deadline, self.console, after, self.programs(train), start_missing=True)
-        except cli.Interrupted as e:
+        except Interrupted as e:
             self.write()
-            raise cli.Interrupted(f"{e}; the same command continues") from None
+            raise Interrupted(f"{e}; the same command continues") from None
         except KeyboardInterrupt:  # in a program's evaluation by the protocol: its trained cells are kept
             self.write()
-            raise cli.Interrupted(KEPT) from None
+            raise Interrupted(KEPT) from None
 
     def finish(self) -> dict:
         if self.writer:
