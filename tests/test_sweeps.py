@@ -327,7 +327,7 @@ def test_plan_true_prints_the_programs_and_runs_nothing(tmp_path, capsys):
         (("scales", "cpu", "train"), "algo.num_envs=16"),
         (("scales", "cpu", "seeds"), 0),
         (("scales", "cpu", "rows"), 3),
-        (("scales", "cpu", "evaluate"), [100]),
+        (("scales", "cpu", "protocol"), [100]),
         (("scales", "cpu", "algo_train"), {"sac": "algo.num_envs=8"}),
     ],
 )

@@ -19,13 +19,14 @@ scales:
   cpu:                            # under an hour on two cores: every scene, SAC, both rows, one seed: one program
     # of 12 lanes. Both rows train the thesis' networks with 32 arms (its update costs a fifth of the default
     # network's, the step a third: found one cell at a time, benchmarks/README.md); rows differ in traced keys.
-    train: [algo.num_envs=32, algo.total_steps=300000, algo.num_chunks=10, eval_episodes=64]
+    train: [algo.num_envs=32, algo.num_chunks=10, eval_episodes=64]
     protocol: {n_configs: 100, repeats: 4, safety_configs: 200, batch: 1000}
     algos: [sac]
     seeds: [0]
-    rows:
-      thesis: [env.collision_reward=-1000, network=thesis]
-      ours: [env.clearance_obs=true, env.shaping=10, network=thesis]
+    rows:                         # the thesis' row does not learn at any budget tried (0.00-0.60 at 300 k, 0.00-0.78
+                                  # at 1 M on the GPU): 300 k steps; ours 750 k, what the poles need (benchmarks/README.md)
+      thesis: [env.collision_reward=-1000, network=thesis, algo.total_steps=300000]
+      ours: [env.clearance_obs=true, env.shaping=10, network=thesis, algo.total_steps=750000, algo.num_chunks=15]
   smoke:
     train: [algo.num_envs=4, algo.total_steps=200, algo.num_chunks=2, algo.learning_starts=0,
             algo.batch_size=16, algo.buffer_size=400, algo.grad_updates_per_step=1, eval_episodes=4]
