@@ -17,16 +17,17 @@ scales:
             algo.grad_updates_per_step=4, algo.num_chunks=10, eval_episodes=256]
     protocol: {n_configs: 500, repeats: 10, safety_configs: 1000, batch: 5000}
   cpu:                            # under an hour on two cores: every scene, SAC, both rows, one seed: one program
-    # of 12 lanes. Both rows train the thesis' networks with 32 arms (its update costs a fifth of the default
-    # network's, the step a third: found one cell at a time, benchmarks/README.md); rows differ in traced keys.
-    train: [algo.num_envs=32, algo.num_chunks=10, eval_episodes=64]
+    # of 12 lanes. Both rows train the thesis' networks (its update costs a fifth of the default network's)
+    # with 64 arms: SAC's cost a step here is its 4 updates per step of all arms, so 64 arms buy twice the
+    # env steps of 32 in the same time (3,540 against 1,690 a second for the 12 lanes); 750 k steps a cell
+    # is what the single pole needed (found one cell at a time, benchmarks/README.md).
+    train: [algo.num_envs=64, algo.total_steps=750000, algo.num_chunks=15, eval_episodes=64]
     protocol: {n_configs: 100, repeats: 4, safety_configs: 200, batch: 1000}
     algos: [sac]
     seeds: [0]
-    rows:                         # the thesis' row does not learn at any budget tried (0.00-0.60 at 300 k, 0.00-0.78
-                                  # at 1 M on the GPU): 300 k steps; ours 750 k, what the poles need (benchmarks/README.md)
-      thesis: [env.collision_reward=-1000, network=thesis, algo.total_steps=300000]
-      ours: [env.clearance_obs=true, env.shaping=10, network=thesis, algo.total_steps=750000, algo.num_chunks=15]
+    rows:
+      thesis: [env.collision_reward=-1000, network=thesis]
+      ours: [env.clearance_obs=true, env.shaping=10, network=thesis]
   smoke:
     train: [algo.num_envs=4, algo.total_steps=200, algo.num_chunks=2, algo.learning_starts=0,
             algo.batch_size=16, algo.buffer_size=400, algo.grad_updates_per_step=1, eval_episodes=4]
