@@ -21,7 +21,7 @@ from mjxrl import runtime  # noqa: E402
 runtime.configure()  # before any JAX computation: XLA flags, matmul precision
 
 # isort: split
-from mjxrl import policies, reproduction  # noqa: E402
+from mjxrl import distributed, policies, reproduction  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -44,7 +44,8 @@ def main() -> int:
     parser.add_argument("--replace", action="store_true", help="replace a bundle the new cell is as good as")
     args = parser.parse_args()
     record = reproduction.reproduce(
-        reproduction.ReproduceArgs(table="primitives", scale=args.scale, runs=args.runs, out=args.out)
+        reproduction.ReproduceArgs(table="primitives", scale=args.scale, runs=args.runs, out=args.out),
+        distributed.console(),
     )
     best: dict[str, tuple[tuple[float, float], dict]] = {}
     for cell in record["cells"]:

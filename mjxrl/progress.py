@@ -139,10 +139,11 @@ class Progress:
     """Progress lines on stderr (process 0's), one a batch and one every `every` seconds while a batch
     runs: `  stage: done/total (seconds so far, about T left)`. `estimates`: seconds a stage is expected
     to take, for the time left before its first batch ends. `finished`: {stage: (units, seconds)}. As a
-    context manager it closes at the block's end."""
+    context manager it closes at the block's end. `console`: where the lines go (process 0's stderr)."""
 
-    def __init__(self, estimates: dict[str, float] | None = None, every: float = 5.0):
-        self.console, self.estimates, self.every = distributed.console(), dict(estimates or {}), every
+    def __init__(self, estimates: dict[str, float] | None = None, every: float = 5.0, console=None):
+        self.console = console if console is not None else distributed.console()
+        self.estimates, self.every = dict(estimates or {}), every
         self.stage, self.done, self.total, self.first = None, 0, 0, None
         self.tick = self.last = self.printed = time.perf_counter()
         self.finished: dict[str, tuple[int, float]] = {}

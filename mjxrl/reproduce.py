@@ -10,7 +10,7 @@ every running cell saved, and the same command again continues.
 
 import sys
 
-from mjxrl import cli, runtime
+from mjxrl import cli, distributed, runtime
 from mjxrl.reproduction import ReproduceArgs, reproduce
 
 
@@ -19,7 +19,9 @@ def _main(argv: list[str]) -> int:
     args, _ = cli.parse(ReproduceArgs, argv)
     cli.writable(args.runs, "runs", directory=True)
     cli.writable(args.out, "out", directory=True)
-    reproduce(args)
+    record = reproduce(args, distributed.console())
+    if args.plan:
+        print(record["plan"])
     return 0
 
 

@@ -316,7 +316,7 @@ def protocol_sizes(table: str, scale: str, given: dict, env_names) -> dict:
     return out
 
 
-def _evaluate(cells: list[Cell], rows: list[dict], planners: tuple, sizes: dict, plans: Path) -> None:
+def _evaluate(cells: list[Cell], rows: list[dict], planners: tuple, sizes: dict, plans: Path, console: Console) -> None:
     """Evaluate `cells` (those of one program: one compiled call for all, `evaluation.evaluate_runs`),
     the planners' paths kept in `plans` for every other cell and a continued table. Over several
     processes each evaluates every P-th cell on its own devices and writes their files; once all
@@ -327,13 +327,10 @@ def _evaluate(cells: list[Cell], rows: list[dict], planners: tuple, sizes: dict,
     results = []
     if mine:
         lanes = f"{len(mine)} cells as lanes of one call" if len(mine) > 1 else "the cell"
-        distributed.console().print(f"evaluating {lanes} by the protocol ...", highlight=False)
-        progress = Progress()
-        try:
+        console.print(f"evaluating {lanes} by the protocol ...", highlight=False)
+        with Progress(console=console) as progress:
             run_dirs = [c.cfg.run_dir for c in mine]
             results = interruptible(evaluation.evaluate_runs, run_dirs, e_args, progress=progress, plans=plans)
-        finally:
-            progress.close()
     for cell, result in zip(mine, results, strict=True):
         report.write_evaluation(cell.cfg.run_dir, result)
     distributed.barrier(f"mjxrl: cells evaluated from {cells[0].cfg.run_dir}")
@@ -549,7 +546,7 @@ class Table:
 
     def _evaluate(self, index: list[int]) -> None:
         todo, rows = [self.todo[i] for i in index], [self.rows[i] for i in index]
-        _evaluate(todo, rows, self.planners, self.sizes, self.plans)
+        _evaluate(todo, rows, self.planners, self.sizes, self.plans, self.console)
 
     def evaluate_late(self) -> None:
         """The cells an earlier call trained but stopped before evaluating, program by program."""
@@ -637,11 +634,12 @@ class Table:
 
 def reproduce(args: ReproduceArgs, console: Console | None = None) -> dict:
     """Train, evaluate and tabulate every cell of the table `args.table` at `args.scale` (see the
-    module's docstring); the table's record, also written to `<out>/<name>.json` and `.md`."""
-    table = Table.open(args, console or distributed.console())
+    module's docstring); the table's record, also written to `<out>/<name>.json` and `.md`. It prints
+    nothing but to `console` (the command gives `distributed.console()`: process 0's stderr); with
+    `args.plan`, the record holds the plan's text and nothing runs."""
+    table = Table.open(args, console if console is not None else Console(quiet=True))
     if args.plan:
-        print(table.plan_text())
-        return {"table": table.name, "scale": args.scale, "planned": True}
+        return {"table": table.name, "scale": args.scale, "planned": True, "plan": table.plan_text()}
     table.start()
     table.evaluate_late()
     table.train()

@@ -104,6 +104,7 @@ def load_ros(path: Path, cell: float = 0.25, unknown_occupied: bool = True) -> M
     mode = meta.get("mode", "trinary")
     if mode != "trinary":
         raise MapError(f"map {path}: mode '{mode}' is not supported; allowed: trinary")
+
     def number(key: str, value=None) -> float:
         value = meta[key] if value is None else value
         try:

@@ -93,7 +93,7 @@ def test_a_table_in_one_program_stops_continues_and_ends_as_its_cells_alone(opti
     At full optimisation, as the commands compile: at XLA's lowest level the lane of max_speed 0.3 of
     this program turns non-finite on some CPUs (an AMD EPYC, jax 0.10.2), while at the full level the
     same program gives that cell's run alone to float32 rounding."""
-    from mjxrl import evaluation, reproduction, smoothness
+    from mjxrl import distributed, evaluation, reproduction, smoothness
     from tests.conftest import _train
 
     tiny_panda_run = _train(tmp_path / "alone", TINY_PANDA)
@@ -105,13 +105,15 @@ def test_a_table_in_one_program_stops_continues_and_ends_as_its_cells_alone(opti
     ours, other = cells / "ours" / "seed0", cells / "other" / "seed0"
     ours.mkdir(parents=True)  # as a call killed before the cell's first checkpoint leaves it
     (ours / "metrics.csv").write_text("env_steps\n16\n")
-    first = reproduction.reproduce(reproduction.ReproduceArgs(**args, time_limit=1e-3))
+    first = reproduction.reproduce(reproduction.ReproduceArgs(**args, time_limit=1e-3), distributed.console())
     assert "2 cells in 1 program(s)" in capsys.readouterr().err
     assert [c["status"] for c in first["cells"]] == ["stopped", "stopped"] and first["rows"] == []
     assert sorted(p.name for p in (other / "checkpoints").iterdir()) == [
         "32"
     ]  # saved at the stop (the first chunk: the warm-up)
-    record = reproduction.reproduce(reproduction.ReproduceArgs(**args))
+    record = reproduction.reproduce(reproduction.ReproduceArgs(**args))  # the library, given no console: silent
+    said = capsys.readouterr().err
+    assert "training" not in said and "evaluating" not in said and "steps" not in said, said
     assert [c["status"] for c in record["cells"]] == ["evaluated", "evaluated"]
     saved = json.loads((tmp_path / "out" / "tiny_smoke.json").read_text())
     assert saved["cells"] == record["cells"] and saved["table"] == "tiny" and saved["scale"] == "smoke"
