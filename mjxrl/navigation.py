@@ -459,12 +459,7 @@ def run(args: NavigateArgs, cfg: grid_vi.GridConfig, warn: Callable[[str], None]
         m = maps.load(args.map)
     except maps.MapError as e:
         raise UsageError(str(e)) from None
-    if Path(args.variant).is_dir():
-        bundle = policies.load(Path(args.variant))
-        env, act, source = bundle.env, bundle.act, args.variant
-    else:
-        lib = primitives.load(args.variant)
-        env, act, source = lib.env, lib.act, f"library variant {args.variant}"
+    env, act, source = _primitives(args.variant)
     payload = parse_payload(args.payload) if args.payload is not None else None
     if payload is not None and (warning := payload_warning(env, payload)):
         said(warning)
@@ -501,6 +496,20 @@ def run(args: NavigateArgs, cfg: grid_vi.GridConfig, warn: Callable[[str], None]
         grid=dataclasses.asdict(cfg),
         warnings=warnings,
     )
+    return _write(result, args, m, env)
+
+
+def _primitives(variant: str) -> tuple:
+    """(env, act, its name) of a bundle directory or a library variant."""
+    if Path(variant).is_dir():
+        bundle = policies.load(Path(variant))
+        return bundle.env, bundle.act, variant
+    lib = primitives.load(variant)
+    return lib.env, lib.act, f"library variant {variant}"
+
+
+def _write(result: dict, args: NavigateArgs, m, env) -> dict:
+    """`result` into `args.out/navigation.json`, with the plot and the video of run 0 where asked."""
     out = args.out
     out.mkdir(parents=True, exist_ok=True)
     if args.plot:
