@@ -218,6 +218,8 @@ class Protocol(NamedTuple):
     evaluate_lanes: optional, (env, policy, states, values, sizes, seed, progress) -> one `evaluate`
                   dict per lane: the cells of one program at once, `policy(state, obs)` with `states`
                   and the traced `values` stacked over the lanes (`mjxrl.evaluation.evaluate_runs`).
+    planning_problems: optional, (sizes) -> how many configurations the smoothness' planners solve,
+                  for an env that registers planning problems (the Panda's: its rho_find configurations).
     The markdown of its results and the papers' figures beside them are the app's half, registered
     under the same name (`mjxrl.registry.REPORTS`).
     """
@@ -231,6 +233,7 @@ class Protocol(NamedTuple):
     work: Any
     summary: Any
     evaluate_lanes: Any = None
+    planning_problems: Any = None
 
 
 def check_sizes(sizes: Any) -> None:

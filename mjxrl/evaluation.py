@@ -93,8 +93,13 @@ def sizes(settings: Settings, env_name: str) -> Any:
     return settings.protocol
 
 
-def _planned(settings: Settings, env_name: str) -> tuple[str, ...]:
-    return settings.planners if ENVS.get(env_name).problems is not None else ()
+def _planned(settings: Settings, env_name: str) -> tuple[tuple[str, ...], int]:
+    """(the smoothness' planners, the configurations they solve) of a run of `env_name`; none where the
+    env registers no planning problems or its protocol solves none."""
+    count = protocol(env_name).planning_problems
+    if ENVS.get(env_name).problems is None or count is None:
+        return (), 0
+    return settings.planners, count(sizes(settings, env_name))
 
 
 def stages(settings: Settings, env_name: str, env_config: Any = None) -> list[tuple[str, int]]:
@@ -103,9 +108,8 @@ def stages(settings: Settings, env_name: str, env_config: Any = None) -> list[tu
     lines and `mjxrl.progress.Rates` use, from the protocol and the smoothness' planners."""
     config = env_config if env_config is not None else ENVS.get(env_name).config()
     own = sizes(settings, env_name)
-    out = list(protocol(env_name).stages(config, own))
-    problems = getattr(own, "n_configs", None)  # the planners solve the protocol's rho_find configurations
-    return out + [(f"{p} planning", problems) for p in _planned(settings, env_name) if problems]
+    planned, problems = _planned(settings, env_name)
+    return [*protocol(env_name).stages(config, own), *[(f"{p} planning", problems) for p in planned]]
 
 
 def priors(env_name: str) -> dict:
@@ -119,11 +123,10 @@ def describe(settings: Settings, env_name: str, said: str | None = None, env_con
     config = env_config if env_config is not None else ENVS.get(env_name).config()
     own = sizes(settings, env_name)
     work = protocol(env_name).work(config, own)
-    planned = _planned(settings, env_name)
-    if planned and getattr(own, "n_configs", None):
-        work += f", {', '.join(planned)} on the {own.n_configs} configurations (smoothness)"
-    staged = stages(settings, env_name, config)
-    cost = said if said is not None else Rates().forecast(staged, priors(env_name))[0]
+    planned, problems = _planned(settings, env_name)
+    if planned:
+        work += f", {', '.join(planned)} on the {problems} configurations (smoothness)"
+    cost = said if said is not None else Rates().forecast(stages(settings, env_name, config), priors(env_name))[0]
     if planned:
         budget = batches.budget_bytes(settings.plan_memory_gb) / batches.GIB
         cost += f"; planning in calls of at most {budget:.0f} GB (plan_memory_gb), the process's peak a few GB above"

@@ -235,4 +235,6 @@ def summary(result: dict) -> str:
 
 
 # thesis Tables 5.4, 5.5 (and, with the planners, smoothness 5.1-5.3)
-PROTOCOL = Protocol("safety", Sizes, evaluate, video_starts, stages, PRIORS, work, summary, evaluate_lanes)
+PROTOCOL = Protocol(
+    "safety", Sizes, evaluate, video_starts, stages, PRIORS, work, summary, evaluate_lanes, lambda s: s.n_configs
+)
