@@ -155,7 +155,7 @@ def parse(spec: type, argv: list[str], sections: dict[str, Any] | None = None) -
 
     `sections` maps a prefix to the default instance of its dataclass: `planner.nodes=512` sets the
     field `nodes` of `sections["planner"]`. A field of `spec` whose metadata says `section` is no key of its
-    own: it takes the instance of the section of its name.
+    own (the command sets it from a section it parses itself: `evaluate`'s `protocol.*`).
     """
     sections = sections or {}
     own, parts = {}, {name: {} for name in sections}
@@ -179,8 +179,7 @@ def parse(spec: type, argv: list[str], sections: dict[str, Any] | None = None) -
     for name, default in sections.items():
         current = {f.name: getattr(default, f.name) for f in dataclasses.fields(default)}
         built[name] = build(type(default), {**current, **parts[name]}, f"{name}.")
-    mine = {f.name: built[f.name] for f in dataclasses.fields(spec) if f.metadata.get("section") and f.name in built}
-    return (dataclasses.replace(args, **mine) if mine else args), built
+    return args, built
 
 
 def writable(path: Path | str, key: str, directory: bool = False) -> None:
