@@ -315,13 +315,22 @@ class _Navigator:
         length = np.array([self.cfg.long_cells if grid_vi.MOVES[a][3] else 1 for a in moves])
         dest = np.clip(self.cell + step * length[:, None], 0, [h - 1, w - 1])
         target = np.concatenate([self.centers(dest), np.zeros((n, 1))], 1)
+        # only the live runs move: padded to a power of two (one compilation a size), so that the few
+        # runs still going when most have ended do not drive the whole batch
+        which = np.nonzero(live)[0]
+        if not len(which):
+            return
+        size = min(n, 1 << int(np.ceil(np.log2(len(which)))))
+        lanes = np.concatenate([which, np.repeat(which[:1], size - len(which))])
         # a move's index is its primitive's: grid_vi.MOVES follows robots.omni.PRIMITIVES
         final, poses = self.execute(
-            jnp.asarray(moves, jnp.int32), jnp.asarray(self.pose, jnp.float32), jnp.asarray(target, jnp.float32)
+            jnp.asarray(moves[lanes], jnp.int32),
+            jnp.asarray(self.pose[lanes], jnp.float32),
+            jnp.asarray(target[lanes], jnp.float32),
         )
         final, poses = np.asarray(final), np.asarray(poses)
-        for i in np.nonzero(live)[0]:
-            self.record(i, moves[i], final[i], poses[i])
+        for j, i in enumerate(which):
+            self.record(i, moves[i], final[j], poses[j])
 
     def record(self, i: int, move: int, final: np.ndarray, poses: np.ndarray) -> None:
         """Run i's primitive kept; a control step whose footprint touches the true map ends it."""

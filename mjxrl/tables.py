@@ -73,15 +73,16 @@ def primitives(rows: dict, title: str) -> list[str]:
     lines = [
         f"## {title}",
         "",
-        "| primitive | dist. error cm | angle error deg | successes / runs | paper dist. cm | paper angle deg "
-        "| paper successes / runs |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "| primitive | dist. error cm | angle error deg | successes / runs | excursion cm, mean / most "
+        "| paper dist. cm | paper angle deg | paper successes / runs |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, r in rows.items():
         p = papers.NAVIGATION_TABLE1[name]
+        swing = f"{r['excursion_cm']:.1f} / {r['excursion_cm_max']:.1f}" if "excursion_cm" in r else "-"
         lines.append(
             f"| {name} | {r['dist_err_cm']:.2f} | {r['angle_err_deg']:.2f} | {r['successes']} / {r['runs']} "
-            f"| {p[0]:g} | {p[1]:g} | {p[2]} / {p[3]} |"
+            f"| {swing} | {p[0]:g} | {p[1]:g} | {p[2]} / {p[3]} |"
         )
     return lines
 
@@ -93,8 +94,9 @@ def primitive_evaluation(result: dict) -> list[str]:
         "",
         f"{result['runs']} runs a primitive from seeded start offsets, {result['env_steps']:,} env steps of "
         f"training; success: final distance <= {result['success_distance']:g} m and angle <= "
-        f"{result['success_angle']:g} deg. Paper: Table 1 of the hierarchical navigation paper (PILCO on a "
-        "Robotino; its runs / total).",
+        f"{result['success_angle']:g} deg; excursion: the base's largest distance, at a control step, from the "
+        "straight segment between its start and its goal. Paper: Table 1 of the hierarchical navigation paper "
+        "(PILCO on a Robotino; its runs / total).",
     ]
 
 
@@ -127,9 +129,10 @@ PRIMITIVES = Report(
         "worst_dist_err_cm",
         "worst_angle_err_deg",
         "worst_success_rate",
+        "worst_excursion_cm",  # the largest excursion off the straight segment of any run
         "payload_grid_worst_success_rate",  # a payload-conditioned policy's worst primitive over the payload grid
     ),
-    ("success_rate", "dist_err_cm", "angle_err_deg"),
+    ("success_rate", "worst_success_rate", "dist_err_cm", "worst_dist_err_cm", "angle_err_deg", "worst_excursion_cm"),
 )
 GENERIC = Report(generic, ("success_rate", "mean_return"), ("success_rate", "mean_return"))
 

@@ -216,3 +216,38 @@ def test_the_forecast_counts_the_envs_own_primitives_and_its_payload_grid():
         ("payload grid episodes", 1800),
     ]
     assert "100 runs of each of 1 primitives" in evaluation.describe(settings, "omni_primitive", "x", one)
+
+
+def test_the_excursion_is_the_largest_distance_from_the_start_goal_segment():
+    """By hand: beside the segment, past its goal and behind its start; the largest of a run's poses."""
+    from envs.omni.evaluation import excursion
+
+    start, goal = np.array([[0.0, 0.0, 0.0]]), np.array([[1.0, 0.0, 0.0]])
+    for pose, distance in (((0.5, 0.2), 0.2), ((1.3, 0.0), 0.3), ((-0.1, 0.1), np.hypot(0.1, 0.1))):
+        poses = np.array([[[0.5, 0.0, 0.0], [*pose, 0.0], [1.0, 0.0, 0.0]]])
+        assert excursion(poses, start, goal)[0] == pytest.approx(distance)
+
+
+def test_a_move_that_swings_wide_is_measured_by_its_excursion():
+    """The kinematic controller drives forward 1 m along the segment; one that first drives left for
+    three seconds swings off it by as much as its trace's largest |y| (the trace read apart, by
+    `navigation.make_executor`), though both may end on the goal."""
+    from envs.omni import evaluation
+    from mjxrl import navigation, primitives
+
+    kin = primitives.kinematic().act
+    left = jnp.asarray(omni.wheel_speeds(jnp.array([0.0, 0.2, 0.0])) / omni.MAX_WHEEL_SPEED)
+
+    @jax.jit
+    def swing(obs):  # the observation's last entry is the episode's fraction left
+        return jnp.where(obs[:, -1:] > 0.75, left[None], kin(obs))
+
+    env = OmniPrimitive(PrimitiveConfig(primitives="forward_1m"))
+    straight = evaluation.table(env, kin, 2, 0)["forward_1m"]
+    wide = evaluation.table(env, swing, 2, 0)["forward_1m"]
+    assert straight["excursion_cm_max"] < 1.0
+    _, poses = navigation.make_executor(env, swing)(
+        jnp.zeros(1, jnp.int32), jnp.zeros((1, 3)), jnp.array([[1.0, 0.0, 0.0]])
+    )
+    by_hand = np.abs(np.asarray(poses)[0, :, 1]).max() * 100
+    assert by_hand > 20.0 and wide["excursion_cm_max"] == pytest.approx(by_hand, rel=1e-3)

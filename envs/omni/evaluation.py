@@ -3,7 +3,10 @@
 From seeded start offsets (the env's `start_noise`), the deterministic policy drives each primitive
 once per run; per primitive the mean final distance error (cm), mean final angle error (deg), their
 95th percentiles and successes / runs (success: both within the env's `success_distance` and
-`success_angle`), as the hierarchical navigation paper's Table 1 reports its primitives.
+`success_angle`), as the hierarchical navigation paper's Table 1 reports its primitives. Beyond the
+paper, each run's excursion: the largest distance of the base's centre, at any control step, from the
+straight segment between its start and its goal (a move that swings wide may hit what navigation's
+footprint check sees at every control step although it ends on the goal).
 """
 
 import dataclasses
@@ -39,6 +42,15 @@ def _problems(env, runs: int, seed: int) -> dict:
 PAYLOAD_GRID = tuple((m, x, y) for m in (0.0, 2.5, 5.0) for x, y in ((0.0, 0.0), (0.10, 0.05), (-0.08, -0.06)))
 
 
+def excursion(poses: np.ndarray, start: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """[B] m: the largest distance of `poses` [B, T, >= 2] (x, y first) from the segment from `start`
+    [B, >= 2] to `goal` [B, >= 2]."""
+    a, b, p = start[:, None, :2], goal[:, None, :2], poses[..., :2]
+    ab = b - a
+    t = np.clip(np.sum((p - a) * ab, -1) / np.maximum(np.sum(ab * ab, -1), 1e-12), 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1).max(1)
+
+
 def table(env, act: Callable, runs: int, seed: int, payload=None) -> dict:
     """{primitive: figures} over `runs` episodes each of `act(obs [B, 18]) -> [B, 3]`; a conditioned
     env's episodes carry `payload` (mass, x, y) where given, else each its drawn one."""
@@ -48,9 +60,11 @@ def table(env, act: Callable, runs: int, seed: int, payload=None) -> dict:
 
     def run(problems, keys, act):
         state = jax.vmap(env.reset_to)(problems, keys)
-        return episodes.run(env, lambda obs, _: act(obs), state, keys[0], env.episode_length)[0]
+        trace = lambda s: s.pipeline_state.qpos[:, :3]  # noqa: E731
+        return episodes.run(env, lambda obs, _: act(obs), state, keys[0], env.episode_length, trace)
 
-    m = jax.device_get(jax.jit(run)(problems, keys, episodes.as_argument(act)))
+    m, poses = jax.device_get(jax.jit(run)(problems, keys, episodes.as_argument(act)))
+    swing = excursion(np.asarray(poses), np.asarray(problems["start"]), np.asarray(problems["goal"]))
     out = {}
     for i, name in enumerate(env.primitive_names):
         sl = slice(i * runs, (i + 1) * runs)
@@ -63,6 +77,8 @@ def table(env, act: Callable, runs: int, seed: int, payload=None) -> dict:
             "runs": runs,
             "dist_err_cm_p95": float(np.percentile(m["dist_err"][sl], 95) * 100),
             "angle_err_deg_p95": float(np.rad2deg(np.percentile(m["angle_err"][sl], 95))),
+            "excursion_cm": float(np.mean(swing[sl]) * 100),
+            "excursion_cm_max": float(np.max(swing[sl]) * 100),
         }
     return out
 
@@ -98,6 +114,7 @@ def _summary(rows: dict) -> dict:
         "worst_dist_err_cm": float(max(x["dist_err_cm"] for x in r)),
         "worst_angle_err_deg": float(max(x["angle_err_deg"] for x in r)),
         "worst_success_rate": float(min(x["success_rate"] for x in r)),
+        "worst_excursion_cm": float(max(x["excursion_cm_max"] for x in r)),
     }
 
 
@@ -112,7 +129,7 @@ def _payload_grid(env, act: Callable, runs: int, seed: int, progress=None) -> di
         if progress is not None:
             progress("payload grid episodes", i * total // len(payloads), total)
         summary = _summary(table(env, act, runs, seed, payload))
-        keep = ("success_rate", "dist_err_cm", "angle_err_deg", "worst_success_rate")
+        keep = ("success_rate", "dist_err_cm", "angle_err_deg", "worst_success_rate", "worst_excursion_cm")
         grid[f"{payload[0]:g} kg at ({payload[1]:g}, {payload[2]:g}) m"] = {k: summary[k] for k in keep}
     if progress is not None:
         progress("payload grid episodes", total, total)
