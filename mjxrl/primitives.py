@@ -1,7 +1,7 @@
 """The omni base's library of learned movement primitives.
 
 Trained policies are saved as bundles (`mjxrl.policies`) under `mjxrl/bundles/<variant>/`
-(`no_payload`, `payload`); `load(variant)` returns a `Library` whose `act(obs)` drives any of the
+(`no_payload`, `payload`, `conditioned`: 0-5 kg anywhere on the deck, observed); `load(variant)` returns a `Library` whose `act(obs)` drives any of the
 eight primitives, picked by name through `index(name)` and an episode of the env's `problem`.
 The table of their errors is `envs.omni.evaluation.table`. `kinematic()` is the baseline beside
 them: a proportional controller written from the drive kinematics, no learning.
@@ -19,7 +19,7 @@ from robots import omni
 from robots.omni import PRIMITIVE_INDEX, PRIMITIVES
 
 LIBRARY = Path(__file__).resolve().parent / "bundles"  # the shipped primitive policies
-VARIANTS = ("no_payload", "payload")
+VARIANTS = ("no_payload", "payload", "conditioned")
 
 
 class Library(NamedTuple):
