@@ -65,19 +65,23 @@ table() {  # NAME: the table at this scale, continued from the state's runs/, st
   local scale=gpu; (( smoke )) && scale=smoke
   local suffix=""; (( smoke )) && suffix=_smoke
   # a fresh machine goes on from the checkout's JSON of a GPU that did not finish the table: the cells it
-  # holds evaluated are kept (their runs died with that machine), the others train here
+  # holds evaluated are kept; the others train here again (pending: their runs died with that machine)
   local shipped=${MJXRL_GPU_SHIPPED:-benchmarks/results}/$1$suffix.json
-  if [ ! -f "$results/$1$suffix.json" ] && [ -f "$shipped" ] && python - "$shipped" <<'PY'
+  if [ ! -f "$results/$1$suffix.json" ] && [ -f "$shipped" ]; then
+    python - "$shipped" "$results/$1$suffix.json" <<'PY' || true
 import json
 import sys
 
 record = json.load(open(sys.argv[1]))
 cells = record.get("cells") or []
-unfinished = any(c.get("evaluation") is None for c in cells)
-sys.exit(0 if record.get("device", {}).get("platform") == "gpu" and unfinished else 1)
+unfinished = [c for c in cells if c.get("evaluation") is None]
+if record.get("device", {}).get("platform") != "gpu" or not unfinished:
+    sys.exit(1)
+for cell in unfinished:
+    cell["status"] = "pending"
+json.dump(record, open(sys.argv[2], "w"), indent=1)
+print(f"== going on from {sys.argv[1]}: {len(cells) - len(unfinished)} evaluated cells kept, {len(unfinished)} to train")
 PY
-  then
-    cp "$shipped" "$results/" && echo "== going on from $shipped (its evaluated cells are kept)"
   fi
   local stop=$(( $(left) - 90 ))  # a chunk boundary, then its save, the evaluation of what finished, the tables
   (( stop < 30 )) && stop=30

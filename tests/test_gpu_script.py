@@ -178,7 +178,9 @@ def test_a_table_a_gpu_left_unfinished_goes_on_from_the_checkouts_json(tmp_path)
     copied into the state (its evaluated cells kept by `reproduce`); a finished one, or a CPU's, is not."""
     shipped = tmp_path / "shipped"
     shipped.mkdir()
-    cells = [{"evaluation": {"rho_find": 1.0}}, {"status": "pending"}]
+    # a cell that trained there but was not evaluated lost its run with that machine: it trains again
+    gone = {"status": "finished", "run_dir": str(tmp_path / "gone"), "evaluation": None}
+    cells = [{"evaluation": {"rho_find": 1.0}}, {"status": "pending"}, gone]
     for device, cells_of, copied in (("cpu", cells, False), ("gpu", cells[:1], False), ("gpu", cells, True)):
         state = tmp_path / "state" / "results" / "smoothness_smoke.json"
         state.unlink(missing_ok=True)
@@ -187,3 +189,8 @@ def test_a_table_a_gpu_left_unfinished_goes_on_from_the_checkouts_json(tmp_path)
         assert done.returncode == 0, done.stderr
         assert state.is_file() == copied and ("going on from" in done.stdout) == copied, done.stdout
         assert "== would run: python -m mjxrl.reproduce table=smoothness scale=smoke" in done.stdout
+        if copied:
+            kept = json.loads(state.read_text())["cells"]
+            assert [c.get("status") for c in kept] == [None, "pending", "pending"]
+            assert kept[0]["evaluation"] == {"rho_find": 1.0}
+            assert "1 evaluated cells kept, 2 to train" in done.stdout
