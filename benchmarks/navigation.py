@@ -27,7 +27,7 @@ import numpy as np  # noqa: E402
 from common import arguments, header, write  # noqa: E402
 
 from mjxrl import curves, navigation, primitives  # noqa: E402
-from mjxrl.cli import UsageError  # noqa: E402
+from mjxrl.errors import UsageError  # noqa: E402
 from planners import grid_vi, maps  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -62,7 +62,9 @@ def physics_motion(office, args, tally: Counter, runs: int):
     rng = np.random.default_rng(12345)
 
     def motion(edges):
+        tick = time.perf_counter()
         count, outcome = mover([office.cell(e[0]) for e in edges], [office.cell(e[2]) for e in edges], rng)
+        tally["motion_seconds"] += time.perf_counter() - tick
         tally.update(outcome.tolist())
         grid = np.array([office.motion[e]["primitives"] for e in edges])
         tally.update({"more_primitives_than_grid": int((count > grid).sum()), "fewer": int((count < grid).sum())})
@@ -119,7 +121,10 @@ def main() -> None:
             "tmp_rl_transfer" if i < args.runs else "tmp_rl_scratch", []
         ).append(r)
     seconds = time.perf_counter() - tick
-    print(f"all runs in {seconds:.0f} s", flush=True)
+    planning = sum(
+        sum(r["planning_seconds"]) for methods in results.values() for runs in methods.values() for r in runs
+    )
+    print(f"all runs in {seconds:.0f} s ({planning:.0f} s of it planning)", flush=True)
     curves, figures = {}, {}
     for kind, methods in results.items():
         for method, runs in methods.items():
@@ -164,8 +169,10 @@ def main() -> None:
             # moves whose primitives differ from their grid trajectory's (the grid simulator's time)
             "moves_longer_than_grid": tally["more_primitives_than_grid"],
             "moves_shorter_than_grid": tally["fewer"],
+            "seconds": round(tally["motion_seconds"], 1),  # in the physics, compilation included
         },
         seconds=round(seconds, 1),
+        planning_seconds=round(planning, 1),  # the learners choosing their plans (clingo calls included)
         task={"start": TASK[0], "pickup": TASK[1], "deliver": TASK[2]},
         door=DOOR,
         transfer_start=TRANSFER_START,

@@ -1,10 +1,11 @@
 """The omni base's library of learned movement primitives.
 
-Trained policies are saved as bundles (`mjxrl.policies`) under `mjxrl/bundles/<variant>/`
-(`no_payload`, `payload`, `conditioned`: 0-5 kg anywhere on the deck, observed); `load(variant)` returns a `Library` whose `act(obs)` drives any of the
-eight primitives, picked by name through `index(name)` and an episode of the env's `problem`.
-The table of their errors is `envs.omni.evaluation.table`. `kinematic()` is the baseline beside
-them: a proportional controller written from the drive kinematics, no learning.
+Trained policies are saved as bundles (`mjxrl.policies`) under `mjxrl/bundles/<variant>/` (`no_payload`,
+`payload`, `conditioned`: 0-5 kg anywhere on the deck, observed); `load(variant)` returns a `Library`
+whose `act(obs)` drives any of the eight primitives, picked by name through `index(name)` and an
+episode of the env's `problem`. The table of their errors is `envs.omni.evaluation.table`.
+`kinematic()` is the baseline beside them: a proportional controller written from the drive
+kinematics, no learning.
 """
 
 from pathlib import Path
