@@ -1,12 +1,15 @@
-seed: 1
+seed: 0
 eval_seed: 1000003
-eval_episodes: 1024
+eval_episodes: 64
 network: default
 checkpoint_every: 5
 keep_checkpoints: 2
 seeds: 1
 resume: true
 devices: '1'
+stop_success: null
+stop_chunks: 2
+preset: thesis
 env:
   name: omni_primitive
   primitives: all
@@ -25,24 +28,19 @@ env:
   payload_max: 0.0
   payload_reach: 0.12
 algo:
-  name: ppo
-  total_steps: 32000000
-  num_envs: 2048
-  unroll_length: 10
-  update_epochs: 4
-  num_minibatches: 8
+  name: sac
+  total_steps: 400000
+  num_envs: 64
+  learning_starts: 2000
+  grad_updates_per_step: 4
+  batch_size: 256
+  buffer_size: 100000
   learning_rate: 0.0003
-  desired_kl: 0.01
   discount: 0.97
-  gae_lambda: 0.95
-  clip_epsilon: 0.2
-  clip_value: true
-  value_coef: 0.5
-  entropy_coef: 0.0
-  max_grad_norm: 0.5
-  normalize_advantages: true
-  normalize_observations: true
+  tau: 0.005
+  init_alpha: 0.05
+  target_entropy: -6.0
   reward_scale: 1.0
-  init_log_std: -0.5
-  num_chunks: 40
-run_dir: runs/primitives/gpu/omni_primitive/ppo/no_payload/seed1
+  normalize_observations: true
+  num_chunks: 20
+run_dir: /tmp/ptab/runs/primitives/cpu/omni_primitive/sac/no_payload/seed0

@@ -2,11 +2,14 @@ seed: 0
 eval_seed: 1000003
 eval_episodes: 64
 network: default
-checkpoint_every: 1
+checkpoint_every: 5
 keep_checkpoints: 2
 seeds: 1
-resume: false
+resume: true
 devices: '1'
+stop_success: null
+stop_chunks: 2
+preset: thesis
 env:
   name: omni_primitive
   primitives: all
@@ -22,24 +25,22 @@ env:
   payload_x: 0.1
   payload_y: 0.05
   traction_mu: 0.6
+  payload_max: 0.0
+  payload_reach: 0.12
 algo:
-  name: ppo
-  total_steps: 300000
-  num_envs: 128
-  unroll_length: 10
-  update_epochs: 8
-  num_minibatches: 4
+  name: sac
+  total_steps: 400000
+  num_envs: 64
+  learning_starts: 2000
+  grad_updates_per_step: 4
+  batch_size: 256
+  buffer_size: 100000
   learning_rate: 0.0003
   discount: 0.97
-  gae_lambda: 0.95
-  clip_epsilon: 0.2
-  clip_value: true
-  value_coef: 0.5
-  entropy_coef: 0.0
-  max_grad_norm: 0.5
-  normalize_advantages: true
-  normalize_observations: true
+  tau: 0.005
+  init_alpha: 0.05
+  target_entropy: -6.0
   reward_scale: 1.0
-  init_log_std: -0.5
-  num_chunks: 10
-run_dir: /work/main/benchmarks/results/omni_runs/payload
+  normalize_observations: true
+  num_chunks: 20
+run_dir: /tmp/ptab/runs/primitives/cpu/omni_primitive/sac/payload/seed0

@@ -1,0 +1,46 @@
+seed: 0
+eval_seed: 1000003
+eval_episodes: 64
+network: default
+checkpoint_every: 5
+keep_checkpoints: 2
+seeds: 1
+resume: true
+devices: '1'
+stop_success: null
+stop_chunks: 2
+preset: thesis
+env:
+  name: omni_primitive
+  primitives: all
+  ctrl_dt: 1.0
+  max_steps: 10
+  sim_dt: 0.01
+  reward_c: 0.25
+  precision_c: 0.03
+  success_distance: 0.02
+  success_angle: 2.0
+  start_noise: 0.02
+  payload_mass: 0.0
+  payload_x: 0.1
+  payload_y: 0.05
+  traction_mu: 0.6
+  payload_max: 0.0
+  payload_reach: 0.12
+algo:
+  name: sac
+  total_steps: 400000
+  num_envs: 64
+  learning_starts: 2000
+  grad_updates_per_step: 4
+  batch_size: 256
+  buffer_size: 100000
+  learning_rate: 0.0003
+  discount: 0.97
+  tau: 0.005
+  init_alpha: 0.05
+  target_entropy: -6.0
+  reward_scale: 1.0
+  normalize_observations: true
+  num_chunks: 20
+run_dir: /tmp/ptab/runs/primitives/cpu/omni_primitive/sac/no_payload/seed0
