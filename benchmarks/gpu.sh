@@ -83,7 +83,11 @@ json.dump(record, open(sys.argv[2], "w"), indent=1)
 print(f"== going on from {sys.argv[1]}: {len(cells) - len(unfinished)} evaluated cells kept, {len(unfinished)} to train")
 PY
   fi
-  local stop=$(( $(left) - 90 ))  # a chunk boundary, then its save, the evaluation of what finished, the tables
+  # a chunk boundary, then its save, the evaluation of what finished, the tables: the smoothness
+  # protocol solves its 500 configurations with RRT and PRM on a fresh machine (36 SAC cells: training
+  # ended at 440 s of a 530 s call, and its protocol was cut short in the planners, H100, 2026-12-24)
+  local reserve=90; [ "$1" = smoothness ] && reserve=240
+  local stop=$(( $(left) - reserve ))
   (( stop < 30 )) && stop=30
   # the table's files go to $OUT as they are written (atomically), so a call the device cuts short
   # still returns every cell evaluated before it

@@ -66,6 +66,29 @@ def test_runs_reach_their_goals_around_obstacles_they_meet(result):
         assert run["final_error_m"] < 0.05
 
 
+def test_lockstep_runs_drive_as_each_run_alone(result):
+    """Runs that end at different primitives: once some have ended, only the live ones drive (padded to
+    a power of two); each run's record is the one it gets navigating alone."""
+    m, env, hidden, res = result
+    lengths = [len(r["primitives"]) for r in res["per_run"]]
+    assert len(set(lengths)) > 1  # they do end apart, so the batch shrinks
+    cfg, act = grid_vi.GridConfig(), primitives.kinematic().act
+    for i, run in enumerate(res["per_run"]):
+        alone = navigation.navigate(
+            m,
+            act,
+            env,
+            np.array([run["start"]]),
+            np.array([run["goal"]]),
+            hidden[i : i + 1],
+            cfg,
+            sensing=1.5,
+            max_primitives=40,
+        )["per_run"][0]
+        assert alone["primitives"] == run["primitives"] and alone["outcome"] == run["outcome"]
+        np.testing.assert_allclose(alone["poses"], run["poses"], atol=1e-5)
+
+
 def test_plot_and_video(result, tmp_path):
     m, env, _, res = result
     curves.navigation(m, res["per_run"][0], tmp_path / "nav.png")

@@ -27,7 +27,7 @@ scales:
             algo.update_epochs=4, algo.desired_kl=0.01, algo.total_steps=32000000, algo.num_chunks=40,
             algo.discount=0.97]
     protocol: {runs: 100}
-  cpu:                            # one seed, SAC, the three rows: about NN minutes on two cores
+  cpu:                            # one seed, SAC, the three rows: 24 minutes on two cores
     algos: [sac]
     train: [eval_episodes=64]
     algo_train:
