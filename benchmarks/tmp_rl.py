@@ -24,7 +24,9 @@ the learner would pick without exploring; the reference is the least expected ti
 Writes `<name>.json` (`"figures"`: tmp_rl_final_cost, tmp_final_cost, tp_rl_final_cost (mean expected
 seconds of the greedy plan over the last 5 episodes), the same for the door experiment,
 door_change_recovered (TMP-RL's final cost after the door closed within 5 % of the best possible),
-transfer figures; per-episode mean curves) and `<name>.png` (the curves).
+transfer figures, the 95 % interval over runs of each final figure (`*_ci95`, half-widths), and
+TMP-RL's final executed time against the best possible and against the other two's intervals;
+per-episode mean and standard deviation curves) and `<name>.png` (the curves, a band over runs).
 """
 
 import copy
@@ -134,11 +136,16 @@ def main() -> None:
                 "executed_seconds": cost.mean(0).tolist(),
                 "executed_seconds_std": cost.std(0).tolist(),
                 "greedy_expected_seconds": greedy.mean(0).tolist(),
+                "greedy_expected_seconds_std": greedy.std(0).tolist(),
                 "clingo_calls": int(sum(r["learner"].clingo_calls for r in runs)),
                 "solver_timeouts": int(sum(r["learner"].timeouts for r in runs)),
             }
             figures[f"{kind}_{method}_final_cost"] = float(greedy[:, -5:].mean())
             figures[f"{kind}_{method}_final_executed"] = float(cost[:, -5:].mean())
+            # the 95 % interval of the mean over runs of each run's last five episodes
+            for name, per_run in (("cost", greedy[:, -5:].mean(1)), ("executed", cost[:, -5:].mean(1))):
+                half = 1.96 * per_run.std(ddof=1) / np.sqrt(len(per_run)) if len(per_run) > 1 else float("nan")
+                figures[f"{kind}_{method}_final_{name}_ci95"] = float(half)
     for m in METHODS:
         figures[f"{m}_final_cost"] = figures.pop(f"main_{m}_final_cost")
     figures["best_expected_cost"] = best
@@ -147,6 +154,17 @@ def main() -> None:
     figures["transfer_best_expected_cost"] = best_transfer
     figures["tmp_rl_ends_cheapest"] = bool(
         figures["tmp_rl_final_cost"] <= min(figures["tmp_final_cost"], figures["tp_rl_final_cost"])
+    )
+    # the slides' claim as the issue states it: TMP-RL's final executed time within 2 % of the least
+    # possible, and its 95 % interval below TMP's and TP-RL's
+    ours = figures["main_tmp_rl_final_executed"], figures["main_tmp_rl_final_executed_ci95"]
+    figures["tmp_rl_executed_over_best"] = ours[0] / best
+    figures["tmp_rl_executed_within_2pct"] = bool(ours[0] <= 1.02 * best)
+    figures["tmp_rl_executed_below_others_ci95"] = bool(
+        all(
+            ours[0] + ours[1] < figures[f"main_{m}_final_executed"] - figures[f"main_{m}_final_executed_ci95"]
+            for m in ("tmp", "tp_rl")
+        )
     )
     from mjxrl.navigation import OUTCOMES
 
@@ -217,7 +235,11 @@ def plot(curves, figures, path, args) -> None:
             if not c:
                 continue
             x = np.arange(1, len(c["greedy_expected_seconds"]) + 1)
-            (line,) = ax.plot(x, c["greedy_expected_seconds"], label=f"{m.replace('_', '-').upper()} (greedy plan)")
+            mean = np.asarray(c["greedy_expected_seconds"])
+            (line,) = ax.plot(x, mean, label=f"{m.replace('_', '-').upper()} (greedy plan)")
+            if "greedy_expected_seconds_std" in c:  # the spread over runs: mean +- one standard deviation
+                std = np.asarray(c["greedy_expected_seconds_std"])
+                ax.fill_between(x, mean - std, mean + std, color=line.get_color(), alpha=0.15, lw=0)
             ax.plot(x, c["executed_seconds"], ":", color=line.get_color(), alpha=0.6, label="  executed")
         ax.axhline(best, color="k", lw=0.8, ls="--", label="best possible")
         ax.set_xlabel("episode")
@@ -225,7 +247,11 @@ def plot(curves, figures, path, args) -> None:
         ax.set_title(title, fontsize=10)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    fig.suptitle(f"TMP-RL in the office domain: mean over {args.runs} runs, moves in the {args.motion}", fontsize=10)
+    fig.suptitle(
+        f"TMP-RL in the office domain: mean (band: one standard deviation) over {args.runs} runs, "
+        f"moves in the {args.motion}",
+        fontsize=10,
+    )
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
