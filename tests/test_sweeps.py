@@ -246,7 +246,7 @@ def test_the_shipped_tables_load_and_group_as_their_comments_say(tmp_path):
         ("smoothness", "cpu"): (30, 4),  # SAC on 24 rows, the other three on two (algo_rows)
         ("smoothness", "smoke"): (2, 1),
         ("primitives", "gpu"): (9, 3),
-        ("primitives", "cpu"): (1, 1),
+        ("primitives", "cpu"): (3, 3),  # SAC on the three rows, a program each (their models differ)
         ("primitives", "smoke"): (3, 3),
         ("primitives_noise", "gpu"): (12, 4),
         ("primitives_noise", "smoke"): (4, 4),
