@@ -9,7 +9,7 @@
 # every state the 25 cm moves fall into a limit cycle (benchmarks/primitive_study.py: success 0.000
 # against 1.000 for the four 25 cm moves on the CPU, benchmarks/README.md "The 25 cm limit cycle on
 # the CPU"). SAC learns the eight primitives from far fewer env steps (200 k: 800 / 800 runs within
-# 2 cm, where PPO had 0.52 at 600 k; benchmarks/README.md "The primitives on the CPU"), so the cpu
+# 2 cm, where PPO had 0.50 at 589 k; benchmarks/README.md "The primitives on the CPU"), so the cpu
 # scale trains SAC.
 paper: primitives                 # mjxrl.papers.NAVIGATION_TABLE1, means over the primitives
 envs: [omni_primitive]
