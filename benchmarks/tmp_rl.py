@@ -1,7 +1,7 @@
 """TMP-RL against TMP and TP-RL in the office domain: learning curves, transfer, a door that closes.
 
     python benchmarks/tmp_rl.py [--runs 50] [--episodes 40] [--motion physics|grid] [--variant no_payload]
-                                [--out DIR] [--name tmp_rl]
+                                [--workers CORES] [--out DIR] [--name tmp_rl]
 
 Task: deliver an object from room r3 to room r6, starting in room r1 (`envs/omni/maps/office_tmp.yaml`).
 Experiments (each `runs` independent runs of `episodes` episodes, seeds 0..runs-1, as the slides' 50 x 40):
@@ -30,6 +30,7 @@ per-episode mean and standard deviation curves) and `<name>.png` (the curves, a 
 """
 
 import copy
+import os
 import time
 from collections import Counter
 from pathlib import Path
@@ -86,9 +87,14 @@ def main() -> None:
     parser.add_argument("--noise", type=float, default=0.02, help="start offset of each move, m and rad")
     parser.add_argument("--failure-s", type=float, default=300.0, help="seconds a failed move costs on top")
     parser.add_argument("--max-primitives", type=int, default=24, help="primitives a move may take")
+    parser.add_argument(
+        "--workers", type=int, default=os.cpu_count() or 1, help="processes the runs' task planners share (the cores)"
+    )
     args = parser.parse_args()
     if args.runs < 1 or args.episodes < 4 or args.max_primitives < 1 or args.failure_s < 0 or args.noise < 0:
         parser.error("--runs and --max-primitives must be >= 1, --episodes >= 4, --failure-s and --noise >= 0")
+    if args.workers < 1:
+        parser.error(f"--workers must be >= 1, got {args.workers}")
     from planners import tmp_rl
 
     office = tmp_rl.Office(DOMAIN)
@@ -105,7 +111,7 @@ def main() -> None:
     first = [(k, m, s) for k in ("main", "door") for m in METHODS for s in range(args.runs)]
     jobs = [tmp_rl.Job(m, TASK, s, (args.episodes // 2, DOOR) if k == "door" else None) for k, m, s in first]
     motion = physics_motion(office, args, tally, len(jobs)) if physics else None
-    done = tmp_rl.experiments(office, jobs, args.episodes, cfg, motion)
+    done = tmp_rl.experiments(office, jobs, args.episodes, cfg, motion, args.workers)
     print(
         f"main and door: {len(jobs)} runs x {args.episodes} episodes in {time.perf_counter() - tick:.0f} s", flush=True
     )
@@ -117,7 +123,7 @@ def main() -> None:
     second = [tmp_rl.Job("tmp_rl", moved, s + 10_000, None, learned[s]) for s in range(args.runs)]
     second += [tmp_rl.Job("tmp_rl", moved, s + 10_000) for s in range(args.runs)]
     motion = physics_motion(office, args, tally, len(second)) if physics else None
-    done = tmp_rl.experiments(office, second, args.episodes // 2, cfg, motion)
+    done = tmp_rl.experiments(office, second, args.episodes // 2, cfg, motion, args.workers)
     for i, r in enumerate(done):
         results.setdefault("transfer", {}).setdefault(
             "tmp_rl_transfer" if i < args.runs else "tmp_rl_scratch", []
@@ -190,7 +196,8 @@ def main() -> None:
             "seconds": round(tally["motion_seconds"], 1),  # in the physics, compilation included
         },
         seconds=round(seconds, 1),
-        planning_seconds=round(planning, 1),  # the learners choosing their plans (clingo calls included)
+        planning_seconds=round(planning, 1),  # the learners choosing their plans (clingo calls), summed over runs
+        workers=args.workers,  # processes the planning was spread over
         task={"start": TASK[0], "pickup": TASK[1], "deliver": TASK[2]},
         door=DOOR,
         transfer_start=TRANSFER_START,

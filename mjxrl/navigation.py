@@ -203,6 +203,18 @@ def _standing_cell(m: maps.Map, blocked: np.ndarray, xy) -> tuple[int, int]:
     return min(near)[1] if near else (r, c)
 
 
+def _pieces(count: int, most: int, least: int = 16) -> list[tuple[int, int]]:
+    """(offset, size) of the calls that drive `count` of a batch of `most` lanes: sizes that are powers
+    of two, the binary digits of `count` down to `least` (the rest one piece of `least`, padded), or
+    the whole batch in one call where that is no more lanes."""
+    out, at = [], 0
+    while at < count:
+        size = max(1 << ((count - at).bit_length() - 1), least)
+        out.append((at, size))
+        at += size
+    return out if at < most else [(0, most)]
+
+
 OUTCOMES = ("success", "collision", "stuck", "timeout")  # how a run ends
 
 
@@ -315,42 +327,46 @@ class _Navigator:
         length = np.array([self.cfg.long_cells if grid_vi.MOVES[a][3] else 1 for a in moves])
         dest = np.clip(self.cell + step * length[:, None], 0, [h - 1, w - 1])
         target = np.concatenate([self.centers(dest), np.zeros((n, 1))], 1)
-        # only the live runs move: padded to a power of two (one compilation a size), so that the few
-        # runs still going when most have ended do not drive the whole batch
+        # only the live runs move, in pieces of powers of two (one compilation a size; 300 live runs drive
+        # as 256 + 32 + 16, 4 of them padding), so that the runs that have ended drive nothing
         which = np.nonzero(live)[0]
         if not len(which):
             return
-        size = min(n, 1 << int(np.ceil(np.log2(len(which)))))
-        lanes = np.concatenate([which, np.repeat(which[:1], size - len(which))])
-        # a move's index is its primitive's: grid_vi.MOVES follows robots.omni.PRIMITIVES
-        final, poses = self.execute(
-            jnp.asarray(moves[lanes], jnp.int32),
-            jnp.asarray(self.pose[lanes], jnp.float32),
-            jnp.asarray(target[lanes], jnp.float32),
-        )
-        final, poses = np.asarray(final), np.asarray(poses)
-        for j, i in enumerate(which):
-            self.record(i, moves[i], final[j], poses[j])
+        finals, traces = [], []
+        for at, size in _pieces(len(which), n):
+            part = which[at : at + size]
+            lanes = np.concatenate([part, np.repeat(part[:1], size - len(part))])
+            # a move's index is its primitive's: grid_vi.MOVES follows robots.omni.PRIMITIVES
+            final, poses = self.execute(
+                jnp.asarray(moves[lanes], jnp.int32),
+                jnp.asarray(self.pose[lanes], jnp.float32),
+                jnp.asarray(target[lanes], jnp.float32),
+            )
+            finals.append(np.asarray(final)[: len(part)])
+            traces.append(np.asarray(poses)[: len(part)])
+        self.record(which, moves[which], np.concatenate(finals), np.concatenate(traces))
 
-    def record(self, i: int, move: int, final: np.ndarray, poses: np.ndarray) -> None:
-        """Run i's primitive kept; a control step whose footprint touches the true map ends it."""
+    def record(self, which: np.ndarray, moves: np.ndarray, final: np.ndarray, poses: np.ndarray) -> None:
+        """The primitives of runs `which` kept (their final poses [k, 3], poses per control step [k, T, 3]);
+        a control step whose footprint touches the true map ends its run."""
         h, w = self.m.occupied.shape
-        run = self.runs[i]
-        trail = [maps.world_to_cell(self.m, (p[0], p[1])) for p in poses]
-        inside = [(0 <= r < h and 0 <= c < w) for r, c in trail]
-        run["primitives"].append(grid_vi.NAMES[move])
-        run["poses"] += poses.tolist()
-        hit = ~np.array(inside) | maps.disc_hits(self.m, self.truth[i], poses[:, :2], self.radius)
-        if hit.any():
-            self.status[i] = "collision"
-            # where it hit: the pose of the first control step in an occupied cell
-            run["collision_at"] = len(run["poses"]) - len(trail) + int(np.argmax(hit))
-            return
-        self.pose[i] = final
-        self.cell[i] = _standing_cell(self.m, self.blocked[i], final[:2])
-        run["cells"].append(self.cell[i].tolist())
-        if tuple(self.cell[i]) == tuple(self.goals[i]):
-            self.status[i] = "success"
+        trail = maps.world_to_cells(self.m, poses[..., :2])
+        inside = (trail[..., 0] >= 0) & (trail[..., 0] < h) & (trail[..., 1] >= 0) & (trail[..., 1] < w)
+        hits = ~inside | maps.disc_hits(self.m, self.truth[which], poses[..., :2], self.radius)
+        for j, i in enumerate(which):
+            run, hit = self.runs[i], hits[j]
+            run["primitives"].append(grid_vi.NAMES[moves[j]])
+            run["poses"] += poses[j].tolist()
+            if hit.any():
+                self.status[i] = "collision"
+                # where it hit: the pose of the first control step in an occupied cell
+                run["collision_at"] = len(run["poses"]) - len(hit) + int(np.argmax(hit))
+                continue
+            self.pose[i] = final[j]
+            self.cell[i] = _standing_cell(self.m, self.blocked[i], final[j, :2])
+            run["cells"].append(self.cell[i].tolist())
+            if tuple(self.cell[i]) == tuple(self.goals[i]):
+                self.status[i] = "success"
 
     def summary(self, starts: np.ndarray) -> dict:
         self.status[self.status == "running"] = "timeout"

@@ -173,15 +173,25 @@ def world_to_cell(m: Map, xy: tuple[float, float]) -> tuple[int, int]:
 
 def disc_hits(m: Map, occupied: np.ndarray, xy, radius: float) -> np.ndarray:
     """Whether a disc of `radius` m centred at each point `xy` [..., 2] (world m) touches an occupied
-    cell of `occupied` [H, W]. A map marks its obstacles; beyond its edge nothing is drawn, so nothing is
-    hit there (the planner keeps the centre inside the map).
+    cell of `occupied` [H, W], or of a map a lane, `occupied` [N, H, W] with `xy` [N, ..., 2]. A map
+    marks its obstacles; beyond its edge nothing is drawn, so nothing is hit there (the planner keeps
+    the centre inside the map).
 
     Exact for a disc against squares: a cell is touched when its square's nearest point to the centre
     lies within `radius` (touching counts). `radius=0` is the cell the point lies in."""
     xy = np.asarray(xy, float)
-    h, w = occupied.shape
+    occupied = np.asarray(occupied, bool)
+    h, w = occupied.shape[-2:]
     k = int(math.ceil(radius / m.cell)) + 1
-    padded = np.pad(np.asarray(occupied, bool), k, constant_values=False)
+    pad = [(0, 0)] * (occupied.ndim - 2) + [(k, k), (k, k)]
+    padded = np.pad(occupied, pad, constant_values=False)
+    if occupied.ndim == 3:  # lane n's points look at lane n's map
+        if xy.shape[0] != occupied.shape[0]:
+            raise ValueError(f"{occupied.shape[0]} maps for {xy.shape[0]} lanes of points")
+        lane = np.arange(xy.shape[0]).reshape((-1,) + (1,) * (xy.ndim - 2))
+        look = lambda rows, cols: padded[lane, rows, cols]  # noqa: E731
+    else:
+        look = lambda rows, cols: padded[rows, cols]  # noqa: E731
     u = (xy[..., 0] - m.origin[0]) / m.cell  # columns from the map's left edge
     v = (xy[..., 1] - m.origin[1]) / m.cell  # rows from the map's bottom edge
     c0, b0 = np.floor(u).astype(int), np.floor(v).astype(int)
@@ -194,8 +204,18 @@ def disc_hits(m: Map, occupied: np.ndarray, xy, radius: float) -> np.ndarray:
             near = np.hypot(dx, dy) * m.cell <= radius
             rows = np.clip(h - 1 - b + k, 0, h + 2 * k - 1)
             cols = np.clip(c + k, 0, w + 2 * k - 1)
-            hit |= near & padded[rows, cols]
+            hit |= near & look(rows, cols)
     return hit
+
+
+def world_to_cells(m: Map, xy) -> np.ndarray:
+    """`world_to_cell` of every point of `xy` [..., 2]: (row, col) [..., 2], unclipped (a point off the
+    map gets a cell off it)."""
+    xy = np.asarray(xy, float)
+    h = m.occupied.shape[0]
+    rows = h - 1 - np.floor((xy[..., 1] - m.origin[1]) / m.cell).astype(int)
+    cols = np.floor((xy[..., 0] - m.origin[0]) / m.cell).astype(int)
+    return np.stack([rows, cols], -1)
 
 
 def inflate(m: Map, occupied: np.ndarray, radius: float) -> np.ndarray:

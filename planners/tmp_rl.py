@@ -69,6 +69,21 @@ picked(T+1) :- picked(T), step(T).
 :- not picked(N), horizon(N).
 :- not at(c(B),N), deliver(B), horizon(N).
 :- do(L,A,M,T), picked(T), at(c(B),T), deliver(B).
+% what the horizon leaves: L reachable from the start by step T; from L the delivery within K steps
+% (near/2), the pickup and then the delivery within K steps (via/2); moves outside them are never in a
+% plan, and ruling them out before the search makes each call about a fifth faster
+reach(L,0) :- start(L).
+reach(L,T+1) :- reach(L,T), step(T).
+reach(M,T+1) :- reach(L,T), edge(L,_,M), step(T).
+near(c(B),0) :- deliver(B).
+near(L,K+1) :- near(L,K), K < N, horizon(N).
+near(L,K+1) :- edge(L,_,M), near(M,K), K < N, horizon(N).
+via(c(P),K) :- pickup(P), near(c(P),K).
+via(L,K+1) :- via(L,K), K < N, horizon(N).
+via(L,K+1) :- edge(L,_,M), via(M,K), K < N, horizon(N).
+:- do(L,_,_,T), not reach(L,T).
+:- do(_,_,M,T), horizon(N), not near(M,N-T-1).
+:- at(L,T), step(T), not picked(T), horizon(N), not via(L,N-T).
 :- bound(B), #sum { C,L,A,M,T : do(L,A,M,T), price(L,A,M,C) } >= B.
 #minimize { C,L,A,M,T : do(L,A,M,T), price(L,A,M,C) }.
 #show do/4.
@@ -371,17 +386,14 @@ class Job:
     learner: "RLearner | None" = None
 
 
-def experiments(office: Office, jobs: list[Job], episodes: int, cfg: TMPConfig, motion=None) -> list[dict]:
-    """The runs of `jobs` in lockstep, one episode of every run at a time, so that one call executes
-    every run's plan. `motion(edges) -> seconds [len(edges)]` gives each transition's motion time
-    (e.g. the hierarchical navigation in the physics, batched over the edges); None: the grid's.
+class _Runs:
+    """Runs of `experiments` and what each keeps between episodes (its rng, learner, doors, record):
+    `plan` asks every run for its episode's plan, `finish` executes the plans with the motion times
+    given, learns, and records. In the calling process or in a worker process (`_serve`)."""
 
-    Per run and episode: `costs` (the executed plan's seconds) and `greedy_expected` (the expected
-    seconds, under the true door and crowd probabilities and the grid's motion times, of the plan the
-    learner would choose without exploring)."""
-    runs = []
-    for job in jobs:
-        runs.append(
+    def __init__(self, office: Office, cfg: TMPConfig, jobs: list[Job]):
+        self.office = office
+        self.runs = [
             {
                 "job": job,
                 "rng": np.random.default_rng(job.seed),
@@ -389,10 +401,14 @@ def experiments(office: Office, jobs: list[Job], episodes: int, cfg: TMPConfig, 
                 "p_open": dict(office.p_open),
                 "out": {"costs": [], "greedy_expected": [], "explored": [], "planning_seconds": []},
             }
-        )
-    for ep in range(episodes):
+            for job in jobs
+        ]
+        for r in self.runs:
+            r["learner"].office = office
+
+    def plan(self, ep: int) -> list[list[tuple]]:
         plans = []
-        for r in runs:
+        for r in self.runs:
             job, out = r["job"], r["out"]
             if job.door_change and ep == job.door_change[0]:
                 r["p_open"][job.door_change[1]] = 0.0
@@ -401,18 +417,113 @@ def experiments(office: Office, jobs: list[Job], episodes: int, cfg: TMPConfig, 
             out["planning_seconds"].append(time.perf_counter() - tick)
             out["explored"].append(explore)
             plans.append(plan)
-        edges = [e for plan in plans for e in plan]
-        moved = None if motion is None else np.asarray(motion(edges), float)
-        at = 0
-        for r, plan in zip(runs, plans, strict=True):
+        return plans
+
+    def finish(self, plans: list[list[tuple]], moved: list | None) -> None:
+        for i, (r, plan) in enumerate(zip(self.runs, plans, strict=True)):
             job, out, learner = r["job"], r["out"], r["learner"]
-            seconds = office.execute(plan, r["rng"], r["p_open"], None if moved is None else moved[at : at + len(plan)])
-            at += len(plan)
+            seconds = self.office.execute(plan, r["rng"], r["p_open"], None if moved is None else moved[i])
             learner.learn(plan, seconds)
             out["costs"].append(float(sum(seconds)))
             greedy = learner.greedy(*job.task)
-            out["greedy_expected"].append(float(sum(office.expected_seconds(e, r["p_open"]) for e in greedy)))
-    return [{**r["out"], "learner": r["learner"]} for r in runs]
+            out["greedy_expected"].append(float(sum(self.office.expected_seconds(e, r["p_open"]) for e in greedy)))
+
+    def results(self) -> list[dict]:
+        return [{**r["out"], "learner": r["learner"]} for r in self.runs]
+
+
+def _serve(conn, office: Office, cfg: TMPConfig, jobs: list[Job]) -> None:
+    """A worker process: its share of the runs, driven by the messages of `experiments`."""
+    runs = _Runs(office, cfg, jobs)
+    while True:
+        what, arg = conn.recv()
+        if what == "plan":
+            conn.send(runs.plan(arg))
+        elif what == "finish":
+            runs.finish(*arg)
+            conn.send(None)
+        else:
+            conn.send(runs.results())
+            return
+
+
+class _Workers:
+    """The runs split over `count` worker processes (run i in worker i mod count), asked in parallel."""
+
+    def __init__(self, office: Office, cfg: TMPConfig, jobs: list[Job], count: int):
+        import multiprocessing
+
+        ctx = multiprocessing.get_context("spawn")  # never fork a process that has started JAX
+        self.share = [list(range(k, len(jobs), count)) for k in range(count)]
+        self.conns, self.procs = [], []
+        for idx in self.share:
+            here, there = ctx.Pipe()
+            proc = ctx.Process(target=_serve, args=(there, office, cfg, [jobs[i] for i in idx]), daemon=True)
+            proc.start()
+            self.conns.append(here)
+            self.procs.append(proc)
+        self.n = len(jobs)
+
+    def _ask(self, messages) -> list:
+        for conn, message in zip(self.conns, messages, strict=True):
+            conn.send(message)
+        return [conn.recv() for conn in self.conns]
+
+    def _merge(self, parts) -> list:
+        out = [None] * self.n
+        for idx, part in zip(self.share, parts, strict=True):
+            for i, v in zip(idx, part, strict=True):
+                out[i] = v
+        return out
+
+    def plan(self, ep: int) -> list:
+        return self._merge(self._ask([("plan", ep)] * len(self.conns)))
+
+    def finish(self, plans: list, moved: list | None) -> None:
+        pick = lambda seq, idx: None if seq is None else [seq[i] for i in idx]  # noqa: E731
+        self._ask([("finish", (pick(plans, idx), pick(moved, idx))) for idx in self.share])
+
+    def results(self) -> list:
+        out = self._merge(self._ask([("results", None)] * len(self.conns)))
+        for proc in self.procs:
+            proc.join(timeout=30)
+        return out
+
+    def close(self) -> None:
+        for proc in self.procs:
+            if proc.is_alive():
+                proc.kill()
+
+
+def experiments(
+    office: Office, jobs: list[Job], episodes: int, cfg: TMPConfig, motion=None, workers: int = 1
+) -> list[dict]:
+    """The runs of `jobs` in lockstep, one episode of every run at a time, so that one call executes
+    every run's plan. `motion(edges) -> seconds [len(edges)]` gives each transition's motion time
+    (e.g. the hierarchical navigation in the physics, batched over the edges); None: the grid's.
+    `workers` > 1: the runs' learners and task planners live in that many processes, which plan (and
+    learn) in parallel; the results are the same for any count (each run keeps its own rng).
+
+    Per run and episode: `costs` (the executed plan's seconds) and `greedy_expected` (the expected
+    seconds, under the true door and crowd probabilities and the grid's motion times, of the plan the
+    learner would choose without exploring)."""
+    workers = max(1, min(int(workers), len(jobs)))
+    runs = _Runs(office, cfg, jobs) if workers == 1 else _Workers(office, cfg, jobs, workers)
+    try:
+        for ep in range(episodes):
+            plans = runs.plan(ep)
+            edges = [e for plan in plans for e in plan]
+            moved = None
+            if motion is not None:
+                seconds, at, moved = np.asarray(motion(edges), float), 0, []
+                for plan in plans:
+                    moved.append(seconds[at : at + len(plan)])
+                    at += len(plan)
+            runs.finish(plans, moved)
+        return runs.results()
+    finally:
+        if workers > 1:
+            runs.close()
 
 
 def experiment(

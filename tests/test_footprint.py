@@ -75,6 +75,18 @@ def test_inflation_is_the_disc_at_every_cell_centre_batched():
         np.testing.assert_array_equal(batched[k], maps.disc_hits(m, maps_[k], centres, omni.BASE_RADIUS))
 
 
+def test_disc_hits_with_a_map_a_lane_is_each_lane_alone():
+    rng = np.random.default_rng(7)
+    lanes = rng.random((4, 9, 11)) < 0.2
+    m = maps.Map(lanes[0], 0.25, (0.4, -0.2), {})
+    xy = rng.uniform([0.2, -0.4], [3.3, 2.2], (4, 13, 2))  # some points off the map
+    batched = maps.disc_hits(m, lanes, xy, omni.BASE_RADIUS)
+    for k in range(4):
+        np.testing.assert_array_equal(batched[k], maps.disc_hits(m, lanes[k], xy[k], omni.BASE_RADIUS))
+    cells = maps.world_to_cells(m, xy)
+    assert cells.tolist() == [[list(maps.world_to_cell(m, p)) for p in lane] for lane in xy]
+
+
 def test_reachable_follows_free_cells_only():
     blocked = np.zeros((4, 5), bool)
     blocked[:, 2] = True

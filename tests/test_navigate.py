@@ -67,8 +67,8 @@ def test_runs_reach_their_goals_around_obstacles_they_meet(result):
 
 
 def test_lockstep_runs_drive_as_each_run_alone(result):
-    """Runs that end at different primitives: once some have ended, only the live ones drive (padded to
-    a power of two); each run's record is the one it gets navigating alone."""
+    """Runs that end at different primitives: once some have ended, only the live ones drive (in pieces
+    of powers of two); each run's record is the one it gets navigating alone."""
     m, env, hidden, res = result
     lengths = [len(r["primitives"]) for r in res["per_run"]]
     assert len(set(lengths)) > 1  # they do end apart, so the batch shrinks
@@ -167,3 +167,16 @@ def test_the_readmes_navigate_examples_run_without_a_warning(tmp_path, capsys, m
         assert navigate.main([*words.split(), f"out={tmp_path / str(i)}"]) == 0, words
         err = capsys.readouterr().err
         assert "warning" not in err.lower(), (words, err)
+
+
+@pytest.mark.parametrize("batch", [1, 3, 20, 256, 480, 4800])
+def test_the_live_runs_drive_in_pieces_that_cover_each_once(batch):
+    """Every count of live runs of a batch: pieces in order, each lane in one piece, sizes powers of two
+    (16 at least) or the whole batch, no more lanes than the smallest power of two at or above the count."""
+    for count in range(1, batch + 1):
+        pieces = navigation._pieces(count, batch)
+        assert [at for at, _ in pieces] == list(np.cumsum([0] + [s for _, s in pieces[:-1]]))
+        total = sum(size for _, size in pieces)
+        assert count <= total <= max(count, min(batch, max(16, 1 << (count - 1).bit_length())))
+        for _, size in pieces:
+            assert size == batch or (size >= 16 and size & (size - 1) == 0)

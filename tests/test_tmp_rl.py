@@ -124,6 +124,12 @@ def test_lockstep_runs_match_runs_alone_and_use_the_given_motion(office):
     same = tmp_rl.experiments(office, jobs, 5, cfg, grid)
     assert [r["costs"] for r in same] == [r["costs"] for r in together]
     assert len(calls) == 5 and all(n > 2 * 5 for n in calls)  # one call an episode, both runs' plans in it
+    # the runs' learners in two worker processes: the same results, the learners brought back
+    apart = tmp_rl.experiments(office, jobs, 5, cfg, grid, workers=2)
+    for a, b in zip(apart, together, strict=True):
+        assert a["costs"] == b["costs"] and a["greedy_expected"] == b["greedy_expected"]
+        assert a["explored"] == b["explored"] and a["learner"].rho == b["learner"].rho
+    assert len(calls) == 10
     still = tmp_rl.experiment(office, "tmp", TASK, 4, 0, cfg, motion=lambda edges: np.zeros(len(edges)))
     assert all(c % office.wait == 0 for c in still["costs"])
 
