@@ -232,7 +232,21 @@ def make_executor(env, act, payload=None):
         _, poses = episodes.run(env, lambda obs, _: act(obs), state, keys[0], env.episode_length, trace)
         return poses[:, -1], poses
 
-    return jax.jit(run)
+    jitted = jax.jit(run)
+    devices = jax.local_devices()
+    if len(devices) == 1:
+        return jitted
+    # several local devices (GPUs, or a CPU's cores as host devices): the lanes split over them
+    lanes = jax.sharding.NamedSharding(
+        jax.sharding.Mesh(np.array(devices), ("lanes",)), jax.sharding.PartitionSpec("lanes")
+    )
+
+    def spread(primitive, pose, goal):
+        if primitive.shape[0] % len(devices):
+            return jitted(primitive, pose, goal)
+        return jitted(*jax.device_put((primitive, pose, goal), lanes))
+
+    return spread
 
 
 def programs(env, act, cfg, payload=None):

@@ -36,8 +36,8 @@ scales:
     train: [network=thesis, eval_episodes=64]
     algo_train:
       ppo: [algo.num_envs=64, algo.total_steps=1500000, algo.num_chunks=15]
-      sac: [algo.num_envs=64, algo.total_steps=500000, algo.num_chunks=10]
-      td3: &off_cpu [algo.num_envs=64, algo.total_steps=700000, algo.num_chunks=14]
+      sac: [algo.num_envs=32, algo.total_steps=250000, algo.num_chunks=10]
+      td3: &off_cpu [algo.num_envs=64, algo.total_steps=600000, algo.num_chunks=12]
       ddpg: *off_cpu
     protocol: {n_configs: 200, repeats: 5, safety_configs: 50, batch: 1000}
     seeds: [0]
