@@ -37,6 +37,8 @@ from pathlib import Path
 
 from mjxrl import runtime  # noqa: E402
 
+# on a CPU, one host device a core: the moves' lanes split over them (1.5x on two cores)
+runtime.split_cpu(os.cpu_count() or 1)
 runtime.configure()  # before any JAX computation (the office's grid planner is one)
 
 import numpy as np  # noqa: E402

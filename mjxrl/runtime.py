@@ -36,6 +36,16 @@ _GPU_PLUGINS = ("jax_cuda12_plugin", "jax_cuda13_plugin", "jax_rocm7_plugin")
 _done = False
 
 
+def split_cpu(count: int) -> None:
+    """On a machine without a GPU plugin, `count` host devices (XLA's
+    `--xla_force_host_platform_device_count`), so that work split over devices spreads over the cores
+    (a batch of independent lanes: `navigation.make_executor`); before `configure` and any JAX use."""
+    if count > 1 and not any(importlib.util.find_spec(p) for p in _GPU_PLUGINS):
+        flags = os.environ.get("XLA_FLAGS", "")
+        if "--xla_force_host_platform_device_count" not in flags:
+            os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
+
+
 def configure() -> None:
     """Apply the settings above (once; later calls do nothing)."""
     global _done
