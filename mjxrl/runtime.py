@@ -36,11 +36,15 @@ _GPU_PLUGINS = ("jax_cuda12_plugin", "jax_cuda13_plugin", "jax_rocm7_plugin")
 _done = False
 
 
+def _cpu_only() -> bool:
+    return not any(importlib.util.find_spec(p) for p in _GPU_PLUGINS)
+
+
 def split_cpu(count: int) -> None:
     """On a machine without a GPU plugin, `count` host devices (XLA's
     `--xla_force_host_platform_device_count`), so that work split over devices spreads over the cores
     (a batch of independent lanes: `navigation.make_executor`); before `configure` and any JAX use."""
-    if count > 1 and not any(importlib.util.find_spec(p) for p in _GPU_PLUGINS):
+    if count > 1 and _cpu_only():
         flags = os.environ.get("XLA_FLAGS", "")
         if "--xla_force_host_platform_device_count" not in flags:
             os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
@@ -52,7 +56,7 @@ def configure() -> None:
     if _done:
         return
     _done = True
-    if not any(importlib.util.find_spec(p) for p in _GPU_PLUGINS):
+    if _cpu_only():
         flags = os.environ.get("XLA_FLAGS", "")
         if _CPU_FLAG.split("=")[0] not in flags:
             os.environ["XLA_FLAGS"] = (flags + " " + _CPU_FLAG).strip()

@@ -167,8 +167,8 @@ def cell_center(m: Map, rc: tuple[int, int]) -> tuple[float, float]:
 
 
 def world_to_cell(m: Map, xy: tuple[float, float]) -> tuple[int, int]:
-    h = m.occupied.shape[0]
-    return (h - 1 - int(math.floor((xy[1] - m.origin[1]) / m.cell)), int(math.floor((xy[0] - m.origin[0]) / m.cell)))
+    r, c = world_to_cells(m, xy)
+    return int(r), int(c)
 
 
 def disc_hits(m: Map, occupied: np.ndarray, xy, radius: float) -> np.ndarray:
@@ -183,15 +183,12 @@ def disc_hits(m: Map, occupied: np.ndarray, xy, radius: float) -> np.ndarray:
     occupied = np.asarray(occupied, bool)
     h, w = occupied.shape[-2:]
     k = int(math.ceil(radius / m.cell)) + 1
-    pad = [(0, 0)] * (occupied.ndim - 2) + [(k, k), (k, k)]
-    padded = np.pad(occupied, pad, constant_values=False)
-    if occupied.ndim == 3:  # lane n's points look at lane n's map
+    lane = 0  # one map for every point, or lane n's points look at lane n's map
+    if occupied.ndim == 3:
         if xy.shape[0] != occupied.shape[0]:
             raise ValueError(f"{occupied.shape[0]} maps for {xy.shape[0]} lanes of points")
         lane = np.arange(xy.shape[0]).reshape((-1,) + (1,) * (xy.ndim - 2))
-        look = lambda rows, cols: padded[lane, rows, cols]  # noqa: E731
-    else:
-        look = lambda rows, cols: padded[rows, cols]  # noqa: E731
+    padded = np.pad(occupied.reshape((-1, h, w)), [(0, 0), (k, k), (k, k)], constant_values=False)
     u = (xy[..., 0] - m.origin[0]) / m.cell  # columns from the map's left edge
     v = (xy[..., 1] - m.origin[1]) / m.cell  # rows from the map's bottom edge
     c0, b0 = np.floor(u).astype(int), np.floor(v).astype(int)
@@ -204,7 +201,7 @@ def disc_hits(m: Map, occupied: np.ndarray, xy, radius: float) -> np.ndarray:
             near = np.hypot(dx, dy) * m.cell <= radius
             rows = np.clip(h - 1 - b + k, 0, h + 2 * k - 1)
             cols = np.clip(c + k, 0, w + 2 * k - 1)
-            hit |= near & look(rows, cols)
+            hit |= near & padded[lane, rows, cols]
     return hit
 
 

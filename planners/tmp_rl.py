@@ -431,6 +431,9 @@ class _Runs:
     def results(self) -> list[dict]:
         return [{**r["out"], "learner": r["learner"]} for r in self.runs]
 
+    def close(self) -> None:
+        pass
+
 
 def _serve(conn, office: Office, cfg: TMPConfig, jobs: list[Job]) -> None:
     """A worker process: its share of the runs, driven by the messages of `experiments`."""
@@ -512,18 +515,14 @@ def experiments(
     try:
         for ep in range(episodes):
             plans = runs.plan(ep)
-            edges = [e for plan in plans for e in plan]
             moved = None
-            if motion is not None:
-                seconds, at, moved = np.asarray(motion(edges), float), 0, []
-                for plan in plans:
-                    moved.append(seconds[at : at + len(plan)])
-                    at += len(plan)
+            if motion is not None:  # one call for every run's plan, cut back into the runs' parts
+                seconds = np.asarray(motion([e for plan in plans for e in plan]), float)
+                moved = np.split(seconds, np.cumsum([len(plan) for plan in plans])[:-1])
             runs.finish(plans, moved)
         return runs.results()
     finally:
-        if workers > 1:
-            runs.close()
+        runs.close()
 
 
 def experiment(
