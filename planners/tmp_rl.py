@@ -297,7 +297,10 @@ class RLearner:
         self.executed: set = set()
         self.clingo_calls = 0
         self.timeouts = 0
-        self._cache: dict = {}
+        self.cache: dict = {}  # (task, costs, default, bound) -> (plan, optimal); `_Runs` shares one among its runs
+
+    def __getstate__(self) -> dict:  # a learner travels between processes without its (shared) answer cache
+        return {**self.__dict__, "cache": {}}
 
     def _max_r(self, loc) -> float:
         values = [v for (s, _), v in self.R.items() if s == loc]
@@ -338,13 +341,13 @@ class RLearner:
         best, bound = None, None
         for _ in range(self.cfg.inner_iterations):
             costs, default = self.costs()
-            key = (tuple(sorted(costs.items())), bound)
-            if key in self._cache:  # the same question as before: the same answer (clingo is deterministic)
-                plan, optimal = self._cache[key]
+            key = ((start, pickup, deliver), tuple(sorted(costs.items())), default, bound)
+            if key in self.cache:  # a question asked before, by this run or another: the same answer
+                plan, optimal = self.cache[key]  # (clingo is deterministic)
             else:
                 self.clingo_calls += 1
                 plan, optimal = plan_asp(office, start, pickup, deliver, costs, default, bound, self.cfg)
-                self._cache[key] = (plan, optimal)
+                self.cache[key] = (plan, optimal)
                 if not optimal:
                     self.timeouts += 1
             if plan is None:
@@ -403,8 +406,10 @@ class _Runs:
             }
             for job in jobs
         ]
+        shared: dict = {}  # one answer cache for these runs: many ask the same questions (same costs)
         for r in self.runs:
             r["learner"].office = office
+            r["learner"].cache = shared
 
     def plan(self, ep: int) -> list[list[tuple]]:
         plans = []

@@ -134,6 +134,21 @@ def test_lockstep_runs_match_runs_alone_and_use_the_given_motion(office):
     assert all(c % office.wait == 0 for c in still["costs"])
 
 
+def test_runs_share_their_answers_and_a_transfer_plans_from_its_new_start(office):
+    """The runs of one process share clingo's answers: a second run of the same method, task and seed
+    asks nothing itself and gets what the first got. A learner continued on another task (a transfer)
+    never takes an answer of its old task: its first plan leaves from the new start."""
+    cfg = tmp_rl.TMPConfig()
+    twins = tmp_rl.experiments(office, [tmp_rl.Job("tmp_rl", TASK, 7), tmp_rl.Job("tmp_rl", TASK, 7)], 3, cfg)
+    assert twins[0]["costs"] == twins[1]["costs"] and twins[0]["learner"].rho == twins[1]["learner"].rho
+    assert twins[0]["learner"].clingo_calls > 0 and twins[1]["learner"].clingo_calls == 0
+    moved = ("r5", TASK[1], TASK[2])
+    learner = twins[0]["learner"]
+    plan = learner.greedy(*moved)
+    assert plan[0][0] == ("c", "r5")
+    check_plan(office, plan, moved)
+
+
 def test_doors_and_rooms_leave_room_for_the_base(office):
     """Every location is a cell the 0.185 m base can stand in (its disc clear of the map, checked
     here by hand from the cells around it), and every transition has a trajectory."""
