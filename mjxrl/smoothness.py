@@ -9,6 +9,7 @@ over the configurations where the policy and every planner succeeded (greater is
 registered with planning problems (`mjxrl.registry`, `problems=`) can be compared.
 """
 
+import dataclasses
 import hashlib
 import time
 from pathlib import Path
@@ -36,14 +37,29 @@ def _problems(env, problems_fn, problem_keys, start_keys, cfg: PlannerConfig):
     return jax.tree.map(lambda *xs: jax.numpy.concatenate(xs), *parts)
 
 
-def _solved(name: str, problems, keys, cfg: PlannerConfig, plans, budget: int, progress) -> dict:
+# env fields that shape the reward only, never a configuration: cells apart in these share their plans
+REWARD_ONLY = ("reward", "boost", "step_penalty", "collision_reward", "shaping")
+
+
+def _identity(env, made_from) -> str:
+    """What a set of planning problems is made from: the env's settings (less REWARD_ONLY) and the
+    PRNG keys. The problems themselves are no key: their IK goal sets come out a few ulps apart in
+    another process on a GPU, which would solve the same configurations again."""
+    fields = dataclasses.asdict(env.config) if dataclasses.is_dataclass(getattr(env, "config", None)) else {}
+    kept = {k: v for k, v in fields.items() if k not in REWARD_ONLY}
+    digest = hashlib.sha256(f"{type(env).__qualname__} {sorted(kept.items())!r}".encode())
+    for leaf in jax.tree.leaves(jax.device_get(made_from)):
+        digest.update(np.ascontiguousarray(leaf).tobytes())
+    return digest.hexdigest()
+
+
+def _solved(name: str, problems, keys, made_of: str, cfg: PlannerConfig, plans, budget: int, progress) -> dict:
     """`solve`'s path lengths and successes of every problem, from `plans` (a directory) where it holds
-    them, else solved in batches that fit `budget` bytes (`planners.sampling.batches`)."""
+    them under `made_of` (`_identity`), else solved in batches that fit `budget` bytes
+    (`planners.sampling.batches`)."""
     path = None
     if plans is not None:
-        digest = hashlib.sha256(f"{name} {cfg!r}".encode())
-        for leaf in jax.tree.leaves(jax.device_get((problems, keys))):
-            digest.update(np.ascontiguousarray(leaf).tobytes())
+        digest = hashlib.sha256(f"{name} {cfg!r} {made_of}".encode())
         path = Path(plans) / f"{name}_{digest.hexdigest()[:24]}.npz"
         if path.is_file():
             with np.load(path) as f:
@@ -73,20 +89,22 @@ def compare(
     """rho_joint and rho_cartesian of the evaluated policy (`result`, from the Panda protocol) against
     the planners `names`; their per-configuration path lengths are added to `result["per_config"]`.
 
-    `plans`: a directory of solved problems, keyed by the problems themselves, the planner and its
-    settings: the cells of a table that see the same configurations (every cell of a scene and speed)
-    solve them once, and a continued table reads them back. `memory_gb`: a planning call's memory
+    `plans`: a directory of solved problems, keyed by what they are made from (the env's settings
+    but its reward's, the configurations' keys), the planner and its settings: the cells of a table
+    that see the same configurations (every cell of a scene and speed) solve them once, and a
+    continued table reads them back. `memory_gb`: a planning call's memory
     (`batches.budget_bytes`: 4 GiB on a CPU, half an accelerator's by default)."""
     n, r = result["n_configs"], result["repeats"]
     problem_keys, start_keys = configuration_keys(seed, n, r)
     if progress is not None and names:  # the goal sets' IK counts in the first planner's time
         progress(f"{names[0]} planning", 0, n)
     problems, keys = _problems(env, problems_fn, problem_keys, start_keys[::r], cfg)
+    made_of = _identity(env, (problem_keys, start_keys[::r], keys))
     model_jd = np.array([np.nan if v is None else v for v in result["per_config"]["mean_jd"]])
     model_cd = np.array([np.nan if v is None else v for v in result["per_config"]["mean_cd"]])
     solved, tick, budget = {}, time.perf_counter(), batches.budget_bytes(memory_gb)
     for name in names:
-        solved[name] = _solved(name, problems, keys, cfg, plans, budget, progress)
+        solved[name] = _solved(name, problems, keys, made_of, cfg, plans, budget, progress)
         result["per_config"][f"{name}_jd"] = nan_none(solved[name]["jd"])
         result["per_config"][f"{name}_cd"] = nan_none(solved[name]["cd"])
     both = np.isfinite(model_jd) & np.all([np.isfinite(p["jd"]) for p in solved.values()], axis=0)

@@ -205,3 +205,40 @@ def test_an_edge_check_block_by_block_agrees_with_the_whole_edge_at_once(problem
     length = np.linalg.norm(np.asarray(q1 - q0), axis=-1)
     assert not wide[length > 0.5 + CFG.resolution].any()  # too long for the step's samples: refused
     assert 0.2 < wide.mean() < 0.9, wide.mean()  # both kinds of answer are there to agree on
+
+
+def test_kept_plans_are_found_by_what_their_problems_are_made_from(tmp_path, monkeypatch):
+    """The smoothness comparison keeps the planners' paths under the env's settings (less the
+    reward's) and the configurations' keys, not the problems' bits: goal sets a few ulps apart (as
+    another process on a GPU computes them) read the kept paths back; another speed, other keys or
+    another planner solve again."""
+    import types
+
+    from envs.panda.evaluation import configuration_keys
+    from envs.panda.reach import PandaReach, ReachConfig
+    from mjxrl import smoothness
+
+    keys, starts = configuration_keys(0, 4, 2)
+    same = smoothness._identity(PandaReach(ReachConfig(reward="const")), (keys, starts))
+    assert same == smoothness._identity(PandaReach(ReachConfig(reward="cartes", shaping=10.0)), (keys, starts))
+    faster = smoothness._identity(PandaReach(ReachConfig(max_speed=1.0)), (keys, starts))
+    other = smoothness._identity(PandaReach(ReachConfig()), configuration_keys(1, 4, 2))
+    assert len({same, faster, other}) == 3
+    calls = []
+
+    def solve(name, problems, k, cfg, budget, most=None, progress=None):
+        calls.append(name)
+        n = k.shape[0]
+        result = types.SimpleNamespace(jd=np.arange(n, dtype=float), cd=np.ones(n), success=np.ones(n, bool))
+        return result, None, 0.0
+
+    monkeypatch.setattr(smoothness.batches, "solve_batches", solve)
+    goals = np.zeros((4, 3, 7), np.float32)
+    nudged = np.nextafter(goals, np.float32(1))  # one ulp off
+    cfg = PlannerConfig()
+    first = smoothness._solved("rrt", goals, keys, same, cfg, tmp_path, 1 << 30, None)
+    again = smoothness._solved("rrt", nudged, keys, same, cfg, tmp_path, 1 << 30, None)
+    assert calls == ["rrt"] and np.array_equal(first["jd"], again["jd"])
+    smoothness._solved("rrt", goals, keys, faster, cfg, tmp_path, 1 << 30, None)
+    smoothness._solved("prm", goals, keys, same, cfg, tmp_path, 1 << 30, None)
+    assert calls == ["rrt", "rrt", "prm"]
