@@ -27,7 +27,8 @@
 # travels): results/ (every JSON as written), runs/ (the tables' run directories). A table part stops
 # at a chunk boundary before its call's end (time_limit=) and the same part continues it in the next
 # call. Each JSON is copied to $OUT (default: the state's out/) as soon as its step ends, so a call cut
-# short returns what it measured. SMOKE=1 runs every part at tiny sizes (tests/test_gpu_script.py);
+# short returns what it measured. A table's planned sets (the smoothness protocol's RRT and PRM paths)
+# come back as <table>_plans.tgz beside its JSON: commit both, and a fresh machine plans none again. SMOKE=1 runs every part at tiny sizes (tests/test_gpu_script.py);
 # GPU_DRY=1 prints each step with its bound instead of running it.
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -83,6 +84,13 @@ json.dump(record, open(sys.argv[2], "w"), indent=1)
 print(f"== going on from {sys.argv[1]}: {len(cells) - len(unfinished)} evaluated cells kept, {len(unfinished)} to train")
 PY
   fi
+  # the planners' paths a GPU solved for this table's protocol (the smoothness table's RRT and PRM:
+  # 1-2 min a configuration set of 500 on an H200, nine sets), kept in the checkout as one archive
+  local plans="$runs/$1/$scale/plans" kept="$1${suffix}_plans.tgz"
+  local shipped_plans=${MJXRL_GPU_SHIPPED:-benchmarks/results}/$kept
+  if [ ! -d "$plans" ] && [ -f "$shipped_plans" ]; then
+    mkdir -p "$plans" && tar -xzf "$shipped_plans" -C "$plans" && echo "== $(ls "$plans" | wc -l) planned sets from $shipped_plans"
+  fi
   # a chunk boundary, then its save, the evaluation of what finished, the tables: the smoothness
   # protocol solves its 500 configurations with RRT and PRM on a fresh machine (36 SAC cells: training
   # ended at 440 s of a 530 s call, and its protocol was cut short in the planners, H100, 2026-12-24)
@@ -91,11 +99,18 @@ PY
   (( stop < 30 )) && stop=30
   # the table's files go to $OUT as they are written (atomically), so a call the device cuts short
   # still returns every cell evaluated before it
-  ( while sleep 15; do publish "$1$suffix.json" "$1$suffix.md"; done ) &
+  ( while sleep 15; do publish "$1$suffix.json" "$1$suffix.md"; keep_plans "$plans" "$kept"; done ) &
   local watcher=$!
   step "$(left)" python -m mjxrl.reproduce "table=$1" "scale=$scale" "runs=$runs" "out=$results" "time_limit=$stop"
   kill "$watcher" 2>/dev/null; wait "$watcher" 2>/dev/null
+  keep_plans "$plans" "$kept"
   publish "$1$suffix.json" "$1$suffix.md" "$1${suffix}_curves.png"
+}
+keep_plans() {  # DIR NAME: the solved sets of DIR (whole files only) as $results/NAME, then to $OUT
+  local dir=$1 name=$2
+  [ -d "$dir" ] && [ -n "$(ls "$dir"/*.npz 2>/dev/null)" ] || return 0
+  tar -czf "$results/$name.tmp" -C "$dir" --exclude '*.tmp*' . && mv "$results/$name.tmp" "$results/$name"
+  publish "$name"
 }
 
 if (( smoke )); then

@@ -15,7 +15,7 @@ FIGURES = {  # part: the files it returns, at smoke sizes
     "speed": ["env_throughput.json", "train_throughput.json"],
     "compile": ["compile_profile.json", "planners.json", "collision_throughput.json", "grid_vi.json"],
     "safety": ["safety_smoke.json", "safety_smoke.md"],
-    "smoothness": ["smoothness_smoke.json", "smoothness_smoke.md"],
+    "smoothness": ["smoothness_smoke.json", "smoothness_smoke.md", "smoothness_smoke_plans.tgz"],
     "primitives": ["primitives_smoke.json", "primitives_smoke.md"],
     "navigation": ["navigation.json"],
     "tmp_rl": ["tmp_rl.json"],
@@ -194,3 +194,22 @@ def test_a_table_a_gpu_left_unfinished_goes_on_from_the_checkouts_json(tmp_path)
             assert [c.get("status") for c in kept] == [None, "pending", "pending"]
             assert kept[0]["evaluation"] == {"rho_find": 1.0}
             assert "1 evaluated cells kept, 2 to train" in done.stdout
+
+
+def test_a_tables_planned_sets_travel_with_the_checkout(tmp_path):
+    """The smoothness protocol's planned sets come back as one archive beside the table's JSON, and a
+    fresh machine unpacks the checkout's before the table goes on (no set is planned twice)."""
+    import tarfile
+
+    shipped, planned = tmp_path / "shipped", tmp_path / "planned"
+    shipped.mkdir()
+    planned.mkdir()
+    (planned / "rrt_0123.npz").write_bytes(b"paths")
+    with tarfile.open(shipped / "smoothness_smoke_plans.tgz", "w:gz") as tar:
+        tar.add(planned / "rrt_0123.npz", arcname="rrt_0123.npz")
+    done = gpu_sh(tmp_path, "smoothness", GPU_DRY="1")
+    assert done.returncode == 0, done.stderr
+    assert "1 planned sets from" in done.stdout, done.stdout
+    assert (tmp_path / "state" / "runs" / "smoothness" / "smoke" / "plans" / "rrt_0123.npz").read_bytes() == b"paths"
+    with tarfile.open(tmp_path / "out" / "smoothness_smoke_plans.tgz") as tar:
+        assert [m.name.removeprefix("./") for m in tar.getmembers() if m.isfile()] == ["rrt_0123.npz"]
