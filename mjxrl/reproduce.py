@@ -15,7 +15,6 @@ from mjxrl.reproduction import ReproduceArgs, reproduce
 
 
 def _main(argv: list[str]) -> int:
-    runtime.split_for(argv)
     runtime.configure()
     args, _ = cli.parse(ReproduceArgs, argv)
     cli.writable(args.runs, "runs", directory=True)

@@ -50,14 +50,6 @@ def split_cpu(count: int) -> None:
             os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
 
 
-def split_for(argv: list[str]) -> None:
-    """A command line's `devices=N` (a count above one) on a machine without a GPU plugin: N host
-    devices (`split_cpu`), so that a program's lanes spread over the cores; before any JAX use."""
-    counts = [w.split("=", 1)[1] for w in argv if w.startswith("devices=")]
-    if counts and counts[-1].isdigit():
-        split_cpu(int(counts[-1]))
-
-
 def configure() -> None:
     """Apply the settings above (once; later calls do nothing)."""
     global _done

@@ -7,8 +7,6 @@ from pathlib import Path
 
 import pytest
 
-from mjxrl import runtime
-
 ROOT = Path(__file__).resolve().parents[1]
 
 SCRIPT = textwrap.dedent(
@@ -146,25 +144,3 @@ def test_the_one_private_jax_api_is_where_the_heartbeat_looks_for_it():
     with pytest.raises(cli.UsageError, match=r"jax \S+: no key-value store client"):
         runtime.kv_client()
 
-
-SPLIT = textwrap.dedent(
-    """
-    import os, sys
-    os.environ.pop("XLA_FLAGS", None)
-    from mjxrl import runtime
-    runtime.split_for(sys.argv[1:])
-    runtime.configure()
-    import jax
-    print(jax.device_count())
-    """
-)
-
-
-@pytest.mark.skipif(not runtime._cpu_only(), reason="a GPU machine's devices are its GPUs")
-@pytest.mark.parametrize("words, count", [(["devices=2"], 2), (["devices=all"], 1), (["env=panda"], 1)])
-def test_a_count_of_devices_on_a_cpu_makes_that_many_host_devices(words, count):
-    """`devices=N` on a machine without a GPU makes N host devices before JAX starts (the cores of a
-    CPU as devices); `all` or no word leaves the one device."""
-    out = subprocess.run([sys.executable, "-c", SPLIT, *words], capture_output=True, text=True, cwd=ROOT, timeout=300)
-    assert out.returncode == 0, out.stderr[-2000:]
-    assert out.stdout.split()[-1] == str(count)

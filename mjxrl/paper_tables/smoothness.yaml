@@ -31,7 +31,7 @@ scales:
       td3: *off
       ddpg: *off
     protocol: {n_configs: 500, repeats: 10, safety_configs: 1000, batch: 5000}
-  cpu:                            # under an hour on two cores (devices=2): SAC at every reward and speed (the thesis'
+  cpu:                            # about an hour on two cores: SAC at every reward and speed (the thesis'
                                   # rows and the same with our progress shaping, `_shaped`; the shaped 0.1 rows with
                                   # 64 arms and 500 k steps, a program of their own), PPO, TD3 and DDPG at const 0.2
     train: [network=thesis, eval_episodes=64]
