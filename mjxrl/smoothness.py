@@ -23,6 +23,7 @@ from planners.sampling import PlannerConfig, batches
 KEY_BLOCK = 256  # planning problems and keys are made in blocks of this many configurations
 PLAN_BATCH = 256  # planning problems a compiled call at most (fewer where XLA says they need more memory)
 FIELDS = ("jd", "cd", "success")
+POSED = ("start", "target")  # what a kept set is checked against: its problems' starts and targets
 
 
 def _problems(env, problems_fn, problem_keys, start_keys, cfg: PlannerConfig):
@@ -53,24 +54,32 @@ def _identity(env, made_from) -> str:
     return digest.hexdigest()
 
 
+def _close(kept, now) -> bool:
+    return kept is not None and kept.shape == now.shape and bool(np.allclose(kept, now, atol=1e-4))
+
+
 def _solved(name: str, problems, keys, made_of: str, cfg: PlannerConfig, plans, budget: int, progress) -> dict:
     """`solve`'s path lengths and successes of every problem, from `plans` (a directory) where it holds
     them under `made_of` (`_identity`), else solved in batches that fit `budget` bytes
-    (`planners.sampling.batches`)."""
+    (`planners.sampling.batches`). A kept set is used only where its problems' starts and targets
+    are these within 1e-4 (a change of how problems are made solves them again)."""
     path = None
+    posed = {k: np.asarray(getattr(problems, k), np.float32) for k in POSED}
     if plans is not None:
         digest = hashlib.sha256(f"{name} {cfg!r} {made_of}".encode())
         path = Path(plans) / f"{name}_{digest.hexdigest()[:24]}.npz"
         if path.is_file():
             with np.load(path) as f:
-                return {k: f[k] for k in FIELDS}
+                kept = {k: f[k] for k in f.files}
+            if all(_close(kept.get(k), v) for k, v in posed.items()):
+                return {k: kept[k] for k in FIELDS}
     report = None if progress is None else (lambda done, total: progress(f"{name} planning", done, total))
     result, _, _ = batches.solve_batches(name, problems, keys, cfg, budget, PLAN_BATCH, report)
     out = {k: np.asarray(getattr(result, k)) for k in FIELDS}
     if path is not None:  # over several processes, whichever solved them (each its own cells)
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".tmp{jax.process_index()}.npz")
-        np.savez(tmp, **out)
+        np.savez(tmp, **out, **posed)
         tmp.replace(path)
     return out
 

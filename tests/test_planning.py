@@ -209,9 +209,9 @@ def test_an_edge_check_block_by_block_agrees_with_the_whole_edge_at_once(problem
 
 def test_kept_plans_are_found_by_what_their_problems_are_made_from(tmp_path, monkeypatch):
     """The smoothness comparison keeps the planners' paths under the env's settings (less the
-    reward's) and the configurations' keys, not the problems' bits: goal sets a few ulps apart (as
-    another process on a GPU computes them) read the kept paths back; another speed, other keys or
-    another planner solve again."""
+    reward's) and the configurations' keys, not the problems' bits: problems a few ulps apart (as
+    another process on a GPU computes them) read the kept paths back; another speed, other keys,
+    another planner, or starts and targets made otherwise solve again."""
     import types
 
     from envs.panda.evaluation import configuration_keys
@@ -233,12 +233,21 @@ def test_kept_plans_are_found_by_what_their_problems_are_made_from(tmp_path, mon
         return result, None, 0.0
 
     monkeypatch.setattr(smoothness.batches, "solve_batches", solve)
-    goals = np.zeros((4, 3, 7), np.float32)
-    nudged = np.nextafter(goals, np.float32(1))  # one ulp off
+    rng = np.random.default_rng(0)
+    problems = types.SimpleNamespace(  # the fields a kept set is checked against, and goal sets
+        start=rng.uniform(-1, 1, (4, 7)).astype(np.float32),
+        target=rng.uniform(-1, 1, (4, 3)).astype(np.float32),
+        goals=rng.uniform(-1, 1, (4, 3, 7)).astype(np.float32),
+    )
+    one_ulp = types.SimpleNamespace(**{k: np.nextafter(v, np.float32(2)) for k, v in vars(problems).items()})
     cfg = PlannerConfig()
-    first = smoothness._solved("rrt", goals, keys, same, cfg, tmp_path, 1 << 30, None)
-    again = smoothness._solved("rrt", nudged, keys, same, cfg, tmp_path, 1 << 30, None)
+    first = smoothness._solved("rrt", problems, keys, same, cfg, tmp_path, 1 << 30, None)
+    again = smoothness._solved("rrt", one_ulp, keys, same, cfg, tmp_path, 1 << 30, None)
     assert calls == ["rrt"] and np.array_equal(first["jd"], again["jd"])
-    smoothness._solved("rrt", goals, keys, faster, cfg, tmp_path, 1 << 30, None)
-    smoothness._solved("prm", goals, keys, same, cfg, tmp_path, 1 << 30, None)
+    smoothness._solved("rrt", problems, keys, faster, cfg, tmp_path, 1 << 30, None)
+    smoothness._solved("prm", problems, keys, same, cfg, tmp_path, 1 << 30, None)
     assert calls == ["rrt", "rrt", "prm"]
+    # the same keys and settings but problems made otherwise (the code changed): solved again
+    moved = types.SimpleNamespace(**{**vars(problems), "target": problems.target + np.float32(0.01)})
+    smoothness._solved("rrt", moved, keys, same, cfg, tmp_path, 1 << 30, None)
+    assert calls == ["rrt", "rrt", "prm", "rrt"]
