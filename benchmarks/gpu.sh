@@ -28,7 +28,8 @@
 # at a chunk boundary before its call's end (time_limit=) and the same part continues it in the next
 # call. Each JSON is copied to $OUT (default: the state's out/) as soon as its step ends, so a call cut
 # short returns what it measured. A table's planned sets (the smoothness protocol's RRT and PRM paths)
-# come back as <table>_plans.tgz beside its JSON: commit both, and a fresh machine plans none again. SMOKE=1 runs every part at tiny sizes (tests/test_gpu_script.py);
+# come back as <table>_plans.tgz beside its JSON: commit both, and a fresh machine plans none again.
+# SMOKE=1 runs every part at tiny sizes (tests/test_gpu_script.py);
 # GPU_DRY=1 prints each step with its bound instead of running it.
 set -uo pipefail
 cd "$(dirname "$0")/.."

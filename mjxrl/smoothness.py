@@ -46,8 +46,7 @@ def _identity(env, made_from) -> str:
     """What a set of planning problems is made from: the env's settings (less REWARD_ONLY) and the
     PRNG keys. The problems themselves are no key: their IK goal sets come out a few ulps apart in
     another process on a GPU, which would solve the same configurations again."""
-    fields = dataclasses.asdict(env.config) if dataclasses.is_dataclass(getattr(env, "config", None)) else {}
-    kept = {k: v for k, v in fields.items() if k not in REWARD_ONLY}
+    kept = {k: v for k, v in dataclasses.asdict(env.config).items() if k not in REWARD_ONLY}
     digest = hashlib.sha256(f"{type(env).__qualname__} {sorted(kept.items())!r}".encode())
     for leaf in jax.tree.leaves(jax.device_get(made_from)):
         digest.update(np.ascontiguousarray(leaf).tobytes())
@@ -63,9 +62,9 @@ def _solved(name: str, problems, keys, made_of: str, cfg: PlannerConfig, plans, 
     them under `made_of` (`_identity`), else solved in batches that fit `budget` bytes
     (`planners.sampling.batches`). A kept set is used only where its problems' starts and targets
     are these within 1e-4 (a change of how problems are made solves them again)."""
-    path = None
-    posed = {k: np.asarray(getattr(problems, k), np.float32) for k in POSED}
+    path, posed = None, {}
     if plans is not None:
+        posed = {k: np.asarray(getattr(problems, k), np.float32) for k in POSED}
         digest = hashlib.sha256(f"{name} {cfg!r} {made_of}".encode())
         path = Path(plans) / f"{name}_{digest.hexdigest()[:24]}.npz"
         if path.is_file():
@@ -108,7 +107,7 @@ def compare(
     if progress is not None and names:  # the goal sets' IK counts in the first planner's time
         progress(f"{names[0]} planning", 0, n)
     problems, keys = _problems(env, problems_fn, problem_keys, start_keys[::r], cfg)
-    made_of = _identity(env, (problem_keys, start_keys[::r], keys))
+    made_of = _identity(env, (problem_keys, start_keys[::r])) if plans is not None else ""
     model_jd = np.array([np.nan if v is None else v for v in result["per_config"]["mean_jd"]])
     model_cd = np.array([np.nan if v is None else v for v in result["per_config"]["mean_cd"]])
     solved, tick, budget = {}, time.perf_counter(), batches.budget_bytes(memory_gb)

@@ -143,4 +143,3 @@ def test_the_one_private_jax_api_is_where_the_heartbeat_looks_for_it():
     assert hasattr(distributed.global_state, "client")
     with pytest.raises(cli.UsageError, match=r"jax \S+: no key-value store client"):
         runtime.kv_client()
-
