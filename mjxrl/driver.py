@@ -376,6 +376,17 @@ def _outcomes(program: Program, where, results, diverged, stopped: bool, steps: 
     return out
 
 
+def _may_start(deadline: float, now: float, out: list[dict | None]) -> bool:
+    """Whether a program after the first starts: no program stopped, and the deadline is at least the
+    longest setup and compilation seen so far away (a program that starts later reaches its first
+    checkpoint past the deadline by more than a chunk, where a caller's hard limit kills it unsaved)."""
+    done = [o for o in out if o is not None]
+    if any(o["status"] == "stopped" for o in done):
+        return False
+    needed = max((o.get("setup_seconds", 0.0) + o.get("compile_seconds", 0.0) for o in done), default=0.0)
+    return deadline - now > needed
+
+
 def build(cfgs: list[config.Config]) -> list[tuple[list[int], Program]]:
     """The programs of `cfgs` (`plan`), each built once (its env and learner): (indices, program)."""
     return [(index, Program([cfgs[i] for i in index])) for index in plan(cfgs)]
@@ -392,8 +403,9 @@ def train(
     """Train every cell of `cfgs`: every directory and resumed configuration checked first, then
     program after program (`train_program`; `programs`, `build(cfgs)` by default),
     `after(indices, outcomes)` called after each; the per-cell outcomes in the order of `cfgs`.
-    Programs left when `deadline` passes (after one chunk at least) or after a program stopped are not
-    started, their cells "pending". `start_missing`: a cell of `resume=true` whose directory does not
+    Programs left when `deadline` is nearer than the longest setup and compilation seen (`_may_start`;
+    the first program runs one chunk at least) or after a program stopped are not started, their
+    cells "pending". `start_missing`: a cell of `resume=true` whose directory does not
     exist yet starts there (a table's cells; a user's `resume=true` there is a mistyped directory)."""
     console = console or distributed.console()
     for cfg in cfgs:
@@ -405,7 +417,7 @@ def train(
     distributed.barrier("mjxrl: the run directories checked")  # before any process writes one
     out: list[dict | None] = [None] * len(cfgs)
     for n, (index, p) in enumerate(programs):
-        if n and (time.time() >= deadline or any(o and o["status"] == "stopped" for o in out)):
+        if n and not _may_start(deadline, time.time(), out):
             break
         if len(programs) > 1:
             first = p.cfgs[0]

@@ -251,6 +251,21 @@ def test_stop_success_counts_a_chunk_only_once_each_env_has_ended_an_episode_in_
     assert not _holds(0.99, {"success_rate_min": float("nan"), "episodes_min": float("nan")}, num_envs=4)
 
 
+def test_a_program_starts_only_where_its_setup_fits_before_the_deadline():
+    """A table's later program starts only while the deadline is further away than the longest setup
+    and compilation of the programs before it (one that starts later is killed by a caller's hard
+    limit before its first checkpoint), and never after a program stopped."""
+    from mjxrl.driver import _may_start
+
+    done = {"status": "finished", "setup_seconds": 100.0, "compile_seconds": 30.0}
+    assert _may_start(1000.0, 0.0, [None, None])  # nothing seen: any time before the deadline
+    assert not _may_start(1000.0, 1000.0, [None])
+    assert _may_start(1000.0, 869.0, [done, None])  # 131 s left, 130 s needed
+    assert not _may_start(1000.0, 871.0, [done, None])
+    assert not _may_start(1000.0, 0.0, [done | {"status": "stopped"}, None])
+    assert _may_start(float("inf"), 0.0, [done, None])
+
+
 def test_an_interrupt_keeps_only_chunks_that_are_in_the_metrics(tmp_path, capsys, monkeypatch):
     """Ctrl-C after a chunk has trained but before its row is logged: the checkpoint saved at the
     interrupt is the last logged chunk's, so metrics.csv holds a row for every saved step."""
