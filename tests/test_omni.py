@@ -126,6 +126,30 @@ def test_reward_observation_and_success_follow_their_definitions(env, step):
     assert float(state.metrics["success"]) == float(ok)
 
 
+def test_the_path_cost_takes_the_distance_off_the_origin_goal_segment_from_the_reward():
+    """With `path_cost`, a step's reward is the paper's less the cost x the base's distance from the
+    segment origin-goal, worked out here in NumPy: across the segment within it, from the nearer end
+    beyond it."""
+    costly = OmniPrimitive(PrimitiveConfig(path_cost=2.0, primitives="right_1m"))
+    plain = OmniPrimitive(PrimitiveConfig(primitives="right_1m"))
+    problem = costly.problem(jnp.int32(list(PRIMITIVES).index("right_1m")), jax.random.PRNGKey(0))
+    a = jnp.array([0.9, 0.2, -0.4])  # drives off the line: forward and turning
+    s1 = jax.jit(costly.step)(costly.reset_to(problem, jax.random.PRNGKey(1)), a)
+    s0 = jax.jit(plain.step)(plain.reset_to(problem, jax.random.PRNGKey(1)), a)
+    x, y = np.asarray(s1.pipeline_state.qpos[:2], np.float64)
+    gx, gy = np.asarray(problem["goal"][:2], np.float64)  # (0, -1)
+    t = min(max((x * gx + y * gy) / (gx * gx + gy * gy), 0.0), 1.0)
+    off = np.hypot(x - t * gx, y - t * gy)
+    assert off > 0.01
+    assert float(s1.reward) == pytest.approx(float(s0.reward) - 2.0 * off, abs=1e-5)
+    from envs.omni.primitive import off_segment
+
+    goal = jnp.array([0.0, -1.0])
+    assert float(off_segment(jnp.array([0.05, -0.5]), goal)) == pytest.approx(0.05, abs=1e-7)  # across
+    assert float(off_segment(jnp.array([0.03, 0.04]), goal)) == pytest.approx(0.05, abs=1e-7)  # behind the start
+    assert float(off_segment(jnp.array([0.0, -1.2]), goal)) == pytest.approx(0.2, abs=1e-6)  # past the goal
+
+
 @pytest.mark.parametrize(
     "kwargs, match",
     [
@@ -133,6 +157,7 @@ def test_reward_observation_and_success_follow_their_definitions(env, step):
         ({"ctrl_dt": 0.015}, "multiple of env.sim_dt"),
         ({"payload_mass": 10.0, "payload_x": 0.3}, "lifts a wheel"),
         ({"reward_c": 0.0}, "reward_c"),
+        ({"path_cost": -1.0}, "path_cost"),
         ({"payload_max": 5.0, "payload_mass": 2.0}, "payload_mass must be 0"),
         ({"payload_max": 60.0}, "lifts a wheel"),
         ({"payload_max": 5.0, "payload_reach": 0.2}, "payload_reach"),

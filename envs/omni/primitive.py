@@ -6,7 +6,9 @@ covers those named in `primitives` (all eight by default; one name gives a singl
 every episode draws one of them and observes which. The state is the pose (x, y, yaw) relative to
 the start frame, the goal (dx, dy, 0) of the primitive; the reward of every control step is the
 paper's saturated exp(-|s - s_goal|^2 / (2 c^2)) with c = `reward_c` (yaw in rad), plus, with
-`precision_c` > 0, a second term of that width for the last centimetres. An episode is
+`precision_c` > 0, a second term of that width for the last centimetres, and with `path_cost` > 0
+(beyond the paper) less `path_cost` x the distance (m) of the base's centre from the straight
+segment from the start frame's origin to the goal, which keeps a move on its line. An episode is
 `max_steps` control periods of `ctrl_dt` s (the paper: 10 actions, each held 1 s); the final pose
 gives the distance and angle errors, and success means both within `success_distance` (m) and
 `success_angle` (deg).
@@ -53,6 +55,7 @@ class PrimitiveConfig:
     sim_dt: float = 0.01  # s per physics step
     reward_c: float = 0.25  # width c of the saturated reward (paper: 0.25)
     precision_c: float = 0.0  # width of an added narrow reward term (0: the paper's reward alone)
+    path_cost: float = 0.0  # reward less this x the distance (m) off the origin-goal segment (0: none)
     success_distance: float = 0.02  # m
     success_angle: float = 2.0  # deg
     start_noise: float = 0.0  # start pose offset, U(-n, n) in x and y (m) and in yaw (rad)
@@ -83,6 +86,7 @@ class PrimitiveConfig:
         _check(self.max_steps >= 1, "env.max_steps must be >= 1", self.max_steps)
         _check(self.reward_c > 0, "env.reward_c must be > 0", self.reward_c)
         _check(self.precision_c >= 0, "env.precision_c must be >= 0", self.precision_c)
+        _check(self.path_cost >= 0, "env.path_cost must be >= 0", self.path_cost)
         _check(
             self.success_distance > 0 and self.success_angle > 0,
             "env.success_distance and env.success_angle must be > 0",
@@ -119,6 +123,12 @@ class PrimitiveConfig:
 
     def names(self) -> list[str]:
         return list(PRIMITIVES) if self.primitives == "all" else [n for n in self.primitives.split(",") if n]
+
+
+def off_segment(xy: jax.Array, goal: jax.Array) -> jax.Array:
+    """The distance (m) of `xy` from the segment from the origin to `goal` (both (x, y))."""
+    t = jnp.clip(jnp.dot(xy, goal) / jnp.maximum(jnp.dot(goal, goal), 1e-12), 0.0, 1.0)
+    return jnp.linalg.norm(xy - t * goal)
 
 
 def wrap(angle: jax.Array) -> jax.Array:
@@ -233,6 +243,8 @@ class OmniPrimitive(Task):
         reward = jnp.exp(-sq / (2 * cfg.reward_c**2))
         if cfg.precision_c > 0:
             reward = reward + jnp.exp(-sq / (2 * cfg.precision_c**2))
+        if cfg.path_cost > 0:
+            reward = reward - cfg.path_cost * off_segment(data.qpos[:2], info["goal"][:2])
         steps = info["episode_steps"] + 1
         after = {**info, "episode_steps": steps}  # the observation's time left counts this step
         last = steps >= cfg.max_steps
