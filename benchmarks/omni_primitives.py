@@ -6,8 +6,9 @@
 Runs (or continues) `python -m mjxrl.reproduce table=primitives scale=SCALE` (the one way to train and
 evaluate a paper table), then for each row the table evaluated, takes its seed of the highest success
 (then the lowest mean distance error) and writes it as a bundle (`mjxrl.policies.save`) to
-`--library/<row>` where the row's bundle is missing, or with `--replace` where the cell's success and
-mean error are both at least as good as those recorded in the bundle's `meta.json` (the default
+`--library/<row>` where the row's bundle is missing, or with `--replace` where the cell's success, mean
+error and largest excursion off the straight line are all at least as good as those recorded in the
+bundle's `meta.json` (one that records no excursion: any) (the default
 library, `mjxrl/bundles/`, is where `mjxrl.primitives.load(row)` and `navigate` find them). Prints what
 it kept and why; writes nothing else.
 """
@@ -31,6 +32,12 @@ def _figures(cell: dict) -> tuple[float, float] | None:
     if e.get("success_rate") is None or e.get("dist_err_cm") is None:
         return None
     return float(e["success_rate"]), float(e["dist_err_cm"])
+
+
+def _excursion(cell: dict) -> float:
+    """The cell's largest excursion (cm) off a move's straight line, any primitive and run; inf unknown."""
+    value = (cell.get("evaluation") or {}).get("worst_excursion_cm")
+    return float("inf") if value is None else float(value)
 
 
 def main() -> int:
@@ -62,12 +69,16 @@ def main() -> int:
         if old is not None and not args.replace:
             print(f"{row}: {target} exists; kept (--replace to replace it where the new cell is as good)")
             continue
+        swing = _excursion(cell)
         if old is not None and not (
-            success >= old.get("success_rate", 0.0) and -neg_err <= old.get("dist_err_cm", float("inf"))
+            success >= old.get("success_rate", 0.0)
+            and -neg_err <= old.get("dist_err_cm", float("inf"))
+            and swing <= old.get("worst_excursion_cm", float("inf"))
         ):
             print(
-                f"{row}: kept {target} (success {old.get('success_rate')}, {old.get('dist_err_cm')} cm) "
-                f"over the cell's {success:.3f}, {-neg_err:.2f} cm"
+                f"{row}: kept {target} (success {old.get('success_rate')}, {old.get('dist_err_cm')} cm, excursion "
+                f"{old.get('worst_excursion_cm', 'unrecorded')} cm) over the cell's {success:.3f}, {-neg_err:.2f} cm, "
+                f"{swing:.1f} cm"
             )
             continue
         policies.save(Path(cell["run_dir"]), target)
@@ -75,6 +86,7 @@ def main() -> int:
         meta.update(
             success_rate=success,
             dist_err_cm=-neg_err,
+            worst_excursion_cm=swing,
             source=f"python -m mjxrl.reproduce table=primitives scale={args.scale}, row {row}, seed {cell['seed']}",
         )
         meta_path.write_text(json.dumps(meta, indent=2) + "\n")

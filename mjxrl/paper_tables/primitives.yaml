@@ -4,7 +4,10 @@
 # One goal-conditioned policy a row drives all eight primitives. The rows differ in the MJX model
 # (the payload's mass and place), so each row is its own program; its seeds are one vmapped program.
 # Task as trained: the paper's 10 actions of 1 s and its reward (c = 0.25) plus a narrow term for the
-# last centimetres, and start offsets of up to 2 cm / 1.1 deg (as navigation starts them).
+# last centimetres, and start offsets of up to 2 cm / 1.1 deg (as navigation starts them); beyond the
+# paper, a cost of 2 a metre off the move's straight line each action (`env.path_cost`: the sideways
+# 1 m moves swung 5.5 cm off it without, 2.7 cm at most with it; benchmarks/README.md "The primitives
+# on the CPU, one cell at a time").
 # PPO's noise is a function of the observation (`algo.state_dependent_std`): with one noise vector for
 # every state the 25 cm moves fall into a limit cycle (benchmarks/primitive_study.py: success 0.000
 # against 1.000 for the four 25 cm moves on the CPU, benchmarks/README.md "The 25 cm limit cycle on
@@ -16,9 +19,10 @@ envs: [omni_primitive]
 algos: [ppo]
 seeds: [0, 1, 2]
 rows:
-  no_payload: [env.precision_c=0.03, env.start_noise=0.02]
-  payload: [env.precision_c=0.03, env.start_noise=0.02, env.payload_mass=4.0, env.payload_x=0.10, env.payload_y=0.05]
-  conditioned: [env.precision_c=0.03, env.start_noise=0.02, env.payload_max=5.0]   # beyond the paper: 0-5 kg anywhere
+  no_payload: [env.precision_c=0.03, env.start_noise=0.02, env.path_cost=2.0]
+  payload: [env.precision_c=0.03, env.start_noise=0.02, env.path_cost=2.0, env.payload_mass=4.0, env.payload_x=0.10,
+            env.payload_y=0.05]
+  conditioned: [env.precision_c=0.03, env.start_noise=0.02, env.path_cost=2.0, env.payload_max=5.0]   # beyond the paper: 0-5 kg anywhere
 scales:
   gpu:
     train: [eval_episodes=1024]
