@@ -216,6 +216,8 @@ def _pieces(count: int, most: int, least: int = 16) -> list[tuple[int, int]]:
 
 
 OUTCOMES = ("success", "collision", "stuck", "timeout")  # how a run ends
+_MOVE_STEP = np.array([(mv[1], mv[2]) for mv in grid_vi.MOVES])  # a move's cell step (rows, columns)
+_MOVE_LONG = np.array([mv[3] for mv in grid_vi.MOVES])  # whether it goes `long_cells` cells
 
 
 def make_executor(env, act, payload=None):
@@ -282,6 +284,7 @@ class _Navigator:
     replan_ms: list = dataclasses.field(default_factory=list)
     first_solve_s: float = 0.0
     world: np.ndarray = None  # every cell's centre (m), for the sensing range
+    given: tuple | None = None  # (blocked [n, H, W], policy [n, H, W]) solved before, for maps known whole
 
     @functools.cached_property
     def goal_cells(self) -> jax.Array:  # the goals as the planner takes them, made once
@@ -295,9 +298,13 @@ class _Navigator:
         self.known = np.repeat(self.m.occupied[None], n, 0)
         self.truth = self.known | self.hidden
         tick = time.perf_counter()
-        self.blocked = _plan_map(self.m, self.known, self.radius)  # what the planner plans on, renewed
-        zeros = jnp.zeros((n, h, w), jnp.float32)
-        self.sol = jax.block_until_ready(self.solve(jnp.asarray(self.blocked), self.goal_cells, zeros))
+        if self.given is not None:  # nothing hidden: the plans of the map as it is, solved before
+            self.blocked, policy = self.given
+            self.sol = grid_vi.Solution(None, policy, None, None)
+        else:
+            self.blocked = _plan_map(self.m, self.known, self.radius)  # what the planner plans on, renewed
+            zeros = jnp.zeros((n, h, w), jnp.float32)
+            self.sol = jax.block_until_ready(self.solve(jnp.asarray(self.blocked), self.goal_cells, zeros))
         self.first_solve_s = time.perf_counter() - tick
         self.pose = np.concatenate([self.centers(starts), np.zeros((n, 1))], 1)
         if start_offsets is not None:
@@ -314,6 +321,8 @@ class _Navigator:
     def sense(self, live: np.ndarray) -> np.ndarray:
         """Before each primitive: the hidden obstacles within range become known; which runs changed."""
         changed = np.zeros(len(live), bool)
+        if self.sensing <= 0 or not self.hidden.any():
+            return changed
         for i in np.nonzero(live)[0]:
             new = self.hidden[i] & (np.linalg.norm(self.world - self.pose[i, :2], axis=-1) <= self.sensing)
             new &= ~self.known[i]
@@ -337,8 +346,8 @@ class _Navigator:
         self.status[stuck] = "stuck"
         live &= ~stuck
         moves = np.maximum(moves, 0)
-        step = np.array([(grid_vi.MOVES[a][1], grid_vi.MOVES[a][2]) for a in moves])
-        length = np.array([self.cfg.long_cells if grid_vi.MOVES[a][3] else 1 for a in moves])
+        step = _MOVE_STEP[moves]
+        length = np.where(_MOVE_LONG[moves], self.cfg.long_cells, 1)
         dest = np.clip(self.cell + step * length[:, None], 0, [h - 1, w - 1])
         target = np.concatenate([self.centers(dest), np.zeros((n, 1))], 1)
         # only the live runs move, in pieces of powers of two (one compilation a size; 300 live runs drive
@@ -426,12 +435,14 @@ def navigate(
     payload=None,
     start_offsets=None,
     compiled=None,
+    given=None,
 ) -> dict:
     """Run len(starts) navigations in lockstep; per run its record, and the batch's timings.
     `start_offsets` [n, 3] (m, m, rad) move each start pose from its cell's centre (heading 0);
-    `compiled` is `programs(env, act, cfg, payload)`, built here when not given."""
+    `compiled` is `programs(env, act, cfg, payload)`, built here when not given; `given` (blocked
+    [n, H, W], policy [n, H, W]) the plans of runs that hide nothing, solved before (`cell_mover`)."""
     execute, solve = compiled or programs(env, act, cfg, payload)
-    nav = _Navigator(m, env, goals, hidden, cfg, sensing, radius, execute, solve)
+    nav = _Navigator(m, env, goals, hidden, cfg, sensing, radius, execute, solve, given=given)
     nav.start(starts, start_offsets)
     for _ in range(max_primitives):
         live = nav.status == "running"
@@ -449,9 +460,24 @@ def cell_mover(m: maps.Map, env, act, cfg, batch: int, max_primitives: int, radi
     `move(starts [k, 2], goals [k, 2], rng) -> (primitives [k], outcomes [k])`, each move a navigation
     from its start cell's centre (offset by U(-noise, noise) in x, y (m) and heading (rad), drawn from
     `rng`) to its goal cell on the map as it is (nothing hidden); the primitives it drove, and its
-    outcome (success, collision, stuck or timeout after `max_primitives`)."""
+    outcome (success, collision, stuck or timeout after `max_primitives`). The map never changes, so
+    each goal's value iteration is solved once, the first time a move asks for it, and kept."""
     compiled = programs(env, act, cfg)
     nothing = np.zeros((batch, *m.occupied.shape), bool)
+    blocked = _plan_map(m, m.occupied[None], radius)[0]
+    policies: dict = {}  # goal cell -> its policy on the map
+
+    def plans(goals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        new = sorted({tuple(g) for g in goals.tolist()} - policies.keys())
+        if new:  # solved as a batch of a power of two (few compilations)
+            size = 1 << (len(new) - 1).bit_length()
+            cells = np.array(new + [new[0]] * (size - len(new)), np.int32)
+            maps_ = jnp.asarray(np.repeat(blocked[None], size, 0))
+            sol = compiled[1](maps_, jnp.asarray(cells), jnp.zeros((size, *blocked.shape), jnp.float32))
+            policy = np.asarray(sol.policy)
+            policies.update({goal: policy[k] for k, goal in enumerate(new)})
+        policy = np.stack([policies[tuple(g)] for g in goals.tolist()])
+        return np.broadcast_to(blocked, (len(goals), *blocked.shape)), policy
 
     def move(starts, goals, rng):
         starts, goals = np.asarray(starts, int).reshape(-1, 2), np.asarray(goals, int).reshape(-1, 2)
@@ -474,6 +500,7 @@ def cell_mover(m: maps.Map, env, act, cfg, batch: int, max_primitives: int, radi
                 radius=radius,
                 start_offsets=offsets,
                 compiled=compiled,
+                given=plans(g),
             )
             count += [len(r["primitives"]) for r in res["per_run"][:k]]
             outcomes += [r["outcome"] for r in res["per_run"][:k]]

@@ -180,3 +180,23 @@ def test_the_live_runs_drive_in_pieces_that_cover_each_once(batch):
         assert count <= total <= max(count, min(batch, max(16, 1 << (count - 1).bit_length())))
         for _, size in pieces:
             assert size == batch or (size >= 16 and size & (size - 1) == 0)
+
+
+def test_the_cell_mover_drives_each_move_as_a_navigation_of_its_own():
+    """`cell_mover` keeps each goal's plan between calls (the map never changes); its moves are those of
+    `navigate` given the same starts, goals and start offsets, planning every map itself, and a second
+    call of the same moves, from the goals it solved before, drives the same primitives again."""
+    m = maps.load(ROOT / "envs" / "omni" / "maps" / "lab.txt")
+    cfg, lib, noise = grid_vi.GridConfig(), primitives.kinematic(), 0.02
+    starts, goals = np.array([[0, 17], [8, 17], [0, 0], [4, 9]]), np.array([[8, 0], [0, 2], [8, 16], [8, 0]])
+    move = navigation.cell_mover(m, lib.env, lib.act, cfg, batch=4, max_primitives=30, noise=noise)
+    count, outcome = move(starts, goals, np.random.default_rng(7))
+    offsets = np.random.default_rng(7).uniform(-1.0, 1.0, (4, 3)) * noise
+    alone = navigation.navigate(
+        m, lib.act, lib.env, starts, goals, np.zeros((4, *m.occupied.shape), bool), cfg,
+        sensing=0.0, max_primitives=30, start_offsets=offsets,
+    )  # fmt: skip
+    assert count.tolist() == [len(r["primitives"]) for r in alone["per_run"]]
+    assert outcome.tolist() == [r["outcome"] for r in alone["per_run"]] == ["success"] * 4
+    again, _ = move(starts[::-1], goals[::-1], np.random.default_rng(7))  # every goal's plan kept from before
+    assert sorted(again.tolist()) == sorted(count.tolist()) and min(count) >= 2
