@@ -78,6 +78,17 @@ def physics_motion(office, args, tally: Counter, runs: int):
     return motion
 
 
+def shown(what: str, since: float):
+    """A progress line after each episode of an experiment's runs: episodes done, seconds, time left."""
+
+    def line(done: int, episodes: int) -> None:
+        spent = time.perf_counter() - since
+        left = spent / done * (episodes - done)
+        print(f"  {what}: episode {done}/{episodes}, {spent:.0f} s, about {left:.0f} s left", flush=True)
+
+    return line
+
+
 def main() -> None:
     from common import arguments, header, write
 
@@ -113,7 +124,7 @@ def main() -> None:
     first = [(k, m, s) for k in ("main", "door") for m in METHODS for s in range(args.runs)]
     jobs = [tmp_rl.Job(m, TASK, s, (args.episodes // 2, DOOR) if k == "door" else None) for k, m, s in first]
     motion = physics_motion(office, args, tally, len(jobs)) if physics else None
-    done = tmp_rl.experiments(office, jobs, args.episodes, cfg, motion, args.workers)
+    done = tmp_rl.experiments(office, jobs, args.episodes, cfg, motion, args.workers, shown("main and door", tick))
     print(
         f"main and door: {len(jobs)} runs x {args.episodes} episodes in {time.perf_counter() - tick:.0f} s", flush=True
     )
@@ -125,7 +136,9 @@ def main() -> None:
     second = [tmp_rl.Job("tmp_rl", moved, s + 10_000, None, learned[s]) for s in range(args.runs)]
     second += [tmp_rl.Job("tmp_rl", moved, s + 10_000) for s in range(args.runs)]
     motion = physics_motion(office, args, tally, len(second)) if physics else None
-    done = tmp_rl.experiments(office, second, args.episodes // 2, cfg, motion, args.workers)
+    done = tmp_rl.experiments(
+        office, second, args.episodes // 2, cfg, motion, args.workers, shown("transfer", time.perf_counter())
+    )
     for i, r in enumerate(done):
         results.setdefault("transfer", {}).setdefault(
             "tmp_rl_transfer" if i < args.runs else "tmp_rl_scratch", []

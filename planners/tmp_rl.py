@@ -504,7 +504,7 @@ class _Workers:
 
 
 def experiments(
-    office: Office, jobs: list[Job], episodes: int, cfg: TMPConfig, motion=None, workers: int = 1
+    office: Office, jobs: list[Job], episodes: int, cfg: TMPConfig, motion=None, workers: int = 1, progress=None
 ) -> list[dict]:
     """The runs of `jobs` in lockstep, one episode of every run at a time, so that one call executes
     every run's plan. `motion(edges) -> seconds [len(edges)]` gives each transition's motion time
@@ -514,7 +514,8 @@ def experiments(
 
     Per run and episode: `costs` (the executed plan's seconds) and `greedy_expected` (the expected
     seconds, under the true door and crowd probabilities and the grid's motion times, of the plan the
-    learner would choose without exploring)."""
+    learner would choose without exploring). `progress(episode, episodes)` is called after each episode
+    of every run."""
     workers = max(1, min(int(workers), len(jobs)))
     runs = _Runs(office, cfg, jobs) if workers == 1 else _Workers(office, cfg, jobs, workers)
     try:
@@ -525,6 +526,8 @@ def experiments(
                 seconds = np.asarray(motion([e for plan in plans for e in plan]), float)
                 moved = np.split(seconds, np.cumsum([len(plan) for plan in plans])[:-1])
             runs.finish(plans, moved)
+            if progress is not None:
+                progress(ep + 1, episodes)
         return runs.results()
     finally:
         runs.close()

@@ -121,9 +121,11 @@ def test_lockstep_runs_match_runs_alone_and_use_the_given_motion(office):
         calls.append(len(edges))
         return [office.motion[e]["primitives"] * office.seconds_per_primitive for e in edges]
 
-    same = tmp_rl.experiments(office, jobs, 5, cfg, grid)
+    shown = []
+    same = tmp_rl.experiments(office, jobs, 5, cfg, grid, progress=lambda *a: shown.append((a, len(calls))))
     assert [r["costs"] for r in same] == [r["costs"] for r in together]
     assert len(calls) == 5 and all(n > 2 * 5 for n in calls)  # one call an episode, both runs' plans in it
+    assert shown == [((k, 5), k) for k in range(1, 6)]  # progress after each episode's motion
     # the runs' learners in two worker processes: the same results, the learners brought back
     apart = tmp_rl.experiments(office, jobs, 5, cfg, grid, workers=2)
     for a, b in zip(apart, together, strict=True):
