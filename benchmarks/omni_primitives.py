@@ -6,9 +6,11 @@
 Runs (or continues) `python -m mjxrl.reproduce table=primitives scale=SCALE` (the one way to train and
 evaluate a paper table), then for each row the table evaluated, takes its seed of the highest success
 (then the lowest mean distance error) and writes it as a bundle (`mjxrl.policies.save`) to
-`--library/<row>` where the row's bundle is missing, or with `--replace` where the cell's success, mean
-error and largest excursion off the straight line are all at least as good as those recorded in the
-bundle's `meta.json` (one that records no excursion: any) (the default
+`--library/<row>` where the row's bundle is missing, or with `--replace` where the cell's success and
+largest excursion off the straight line are at least as good as those recorded in the bundle's
+`meta.json` (one that records no excursion: any) and its mean error is too or is within the table's
+goal, `GOAL_CM` (navigation checks the footprint at every step: a swing matters more than a
+millimetre at the end) (the default
 library, `mjxrl/bundles/`, is where `mjxrl.primitives.load(row)` and `navigate` find them). Prints what
 it kept and why; writes nothing else.
 """
@@ -25,6 +27,7 @@ runtime.configure()  # before any JAX computation: XLA flags, matmul precision
 from mjxrl import distributed, policies, reproduction  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
+GOAL_CM = 1.0  # the primitives table's goal for a row's mean distance error (issue 41)
 
 
 def _figures(cell: dict) -> tuple[float, float] | None:
@@ -72,7 +75,7 @@ def main() -> int:
         swing = _excursion(cell)
         if old is not None and not (
             success >= old.get("success_rate", 0.0)
-            and -neg_err <= old.get("dist_err_cm", float("inf"))
+            and (-neg_err <= old.get("dist_err_cm", float("inf")) or -neg_err <= GOAL_CM)
             and swing <= old.get("worst_excursion_cm", float("inf"))
         ):
             print(

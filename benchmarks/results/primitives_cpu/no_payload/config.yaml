@@ -18,6 +18,7 @@ env:
   sim_dt: 0.01
   reward_c: 0.25
   precision_c: 0.03
+  path_cost: 2.0
   success_distance: 0.02
   success_angle: 2.0
   start_noise: 0.02
@@ -43,4 +44,4 @@ algo:
   reward_scale: 1.0
   normalize_observations: true
   num_chunks: 20
-run_dir: /tmp/ptab/runs/primitives/cpu/omni_primitive/sac/no_payload/seed0
+run_dir: /tmp/prim_runs/primitives/cpu/omni_primitive/sac/no_payload/seed0
