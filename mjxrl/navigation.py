@@ -127,6 +127,11 @@ def _endpoints(m: maps.Map, args: NavigateArgs, rng: np.random.Generator, n: int
     if "start" in fixed and "goal" in fixed and not maps.reachable(blocked, fixed["start"])[fixed["goal"]]:
         raise UsageError(f"goal {fixed['goal']} cannot be reached from start {fixed['start']} by the base")
     free = [tuple(c) for c in np.argwhere(~blocked)]
+    if not free:
+        raise UsageError(
+            f"no start and goal cells connected for the base on map {args.map}: no cell is {args.radius} m "
+            "from every obstacle"
+        )
     starts, goals = [], []
     for _ in range(n):
         for _ in range(1000):

@@ -200,3 +200,19 @@ def test_the_cell_mover_drives_each_move_as_a_navigation_of_its_own():
     assert outcome.tolist() == [r["outcome"] for r in alone["per_run"]] == ["success"] * 4
     again, _ = move(starts[::-1], goals[::-1], np.random.default_rng(7))  # every goal's plan kept from before
     assert sorted(again.tolist()) == sorted(count.tolist()) and min(count) >= 2
+
+
+def test_a_map_the_base_cannot_cross_is_one_line_with_status_2(tmp_path, capsys):
+    """A goal behind a wall, and a map where no two cells the base can stand in connect: one line each,
+    before any physics runs."""
+    walled = tmp_path / "walled.txt"
+    walled.write_text("\n".join(["." * 6 + "#" + "." * 6] * 7) + "\n")  # a wall through the whole map
+    tight = tmp_path / "tight.txt"
+    tight.write_text("\n".join(["#####", "#...#", "#####"]) + "\n")  # no cell two cells from a wall
+    for words, message in (
+        ([f"map={walled}", "start=3,2", "goal=3,10", "variant=kinematic"], "cannot be reached from start"),
+        ([f"map={tight}", "variant=kinematic"], "no start and goal cells connected"),
+    ):
+        assert navigate.main(words) == 2
+        err = capsys.readouterr().err
+        assert message in err and len(err.strip().splitlines()) == 1, err
