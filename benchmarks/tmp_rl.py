@@ -101,6 +101,9 @@ def main() -> None:
     parser.add_argument("--failure-s", type=float, default=300.0, help="seconds a failed move costs on top")
     parser.add_argument("--max-primitives", type=int, default=24, help="primitives a move may take")
     parser.add_argument(
+        "--epsilon-decay", type=float, default=1.0, help="the exploration rate's factor an episode (1: fixed)"
+    )
+    parser.add_argument(
         "--workers", type=int, default=os.cpu_count() or 1, help="processes the runs' task planners share (the cores)"
     )
     args = parser.parse_args()
@@ -108,10 +111,12 @@ def main() -> None:
         parser.error("--runs and --max-primitives must be >= 1, --episodes >= 4, --failure-s and --noise >= 0")
     if args.workers < 1:
         parser.error(f"--workers must be >= 1, got {args.workers}")
+    if not 0 <= args.epsilon_decay <= 1:
+        parser.error(f"--epsilon-decay must be in [0, 1], got {args.epsilon_decay}")
     from planners import tmp_rl
 
     office = tmp_rl.Office(DOMAIN)
-    cfg = tmp_rl.TMPConfig()
+    cfg = tmp_rl.TMPConfig(epsilon_decay=args.epsilon_decay)
     closed = dict(office.p_open, **{DOOR: 0.0})
     best = office.best_expected(*TASK)
     best_closed = office.best_expected(*TASK, closed)
@@ -218,7 +223,7 @@ def main() -> None:
         transfer_start=TRANSFER_START,
         figures=figures,
         curves=curves,
-        config=tmp_rl.TMPConfig().__dict__,
+        config=cfg.__dict__,
         domain=str(DOMAIN.relative_to(ROOT)),
     )
     path = write(args.name, record, args.out, args.overwrite)

@@ -95,9 +95,16 @@ class TMPConfig:
     alpha: float = 0.2  # R's learning rate
     beta: float = 0.2  # rho's learning rate
     epsilon: float = 0.1  # probability of an exploring plan (tp_rl, tmp_rl)
+    epsilon_decay: float = 1.0  # ... times this at each episode the learner has learned from (1: the slides')
     horizon: int = 16  # task-plan steps at most
     solve_seconds: float = 2.0  # each clingo call's time bound
     inner_iterations: int = 10  # Algorithm 1: plans asked for, each better than the last, at most
+
+    def __post_init__(self):
+        if not (0 <= self.epsilon <= 1 and 0 <= self.epsilon_decay <= 1):
+            raise ValueError(
+                f"epsilon and epsilon_decay must be in [0, 1], got {self.epsilon} and {self.epsilon_decay}"
+            )
 
 
 def _symbol(loc) -> str:
@@ -297,6 +304,7 @@ class RLearner:
         self.executed: set = set()
         self.clingo_calls = 0
         self.timeouts = 0
+        self.episodes = 0  # executions learned from (the exploration rate falls with them by epsilon_decay)
         self.cache: dict = {}  # (task, costs, default, bound) -> (plan, optimal); `_Runs` shares one among its runs
 
     def __getstate__(self) -> dict:  # a learner travels between processes without its (shared) answer cache
@@ -328,7 +336,8 @@ class RLearner:
 
     def plan(self, start, pickup, deliver, rng) -> tuple[list[tuple], bool]:
         """(plan, explored): with probability epsilon an exploring plan, else the greedy one."""
-        if self.method != "tmp" and rng.random() < self.cfg.epsilon:  # exploring: random action costs
+        epsilon = self.cfg.epsilon * self.cfg.epsilon_decay**self.episodes
+        if self.method != "tmp" and rng.random() < epsilon:  # exploring: random action costs
             costs = {e: int(rng.integers(1, 1000)) for e in self.office.edges}
             self.clingo_calls += 1
             plan, _ = plan_asp(self.office, start, pickup, deliver, costs, 1, None, self.cfg)
@@ -372,6 +381,7 @@ class RLearner:
         """Algorithm 2 (outer loop): execution rewards update R and rho."""
         if self.method == "tmp":
             return
+        self.episodes += 1
         for edge, s in zip(plan, seconds, strict=True):
             self.update(edge, -s)
             self.executed.add((edge[0], edge[1]))

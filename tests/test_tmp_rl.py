@@ -73,6 +73,22 @@ def test_the_solver_is_time_bounded(office):
         check_plan(office, plan, TASK)
 
 
+def test_the_exploration_rate_falls_by_its_decay_with_each_episode_learned(office):
+    """epsilon x epsilon_decay ** (episodes learned from): with epsilon 1 a learner explores at once; with
+    a decay of 0 it never explores after its first execution; the default decay (1) keeps the rate."""
+    rng = np.random.default_rng(0)
+    falling = tmp_rl.RLearner(office, "tmp_rl", tmp_rl.TMPConfig(epsilon=1.0, epsilon_decay=0.0))
+    plan, explored = falling.plan(*TASK, rng)
+    assert explored
+    falling.learn(plan, [office.grid_seconds(e) for e in plan])
+    assert falling.episodes == 1 and not any(falling.plan(*TASK, rng)[1] for _ in range(3))
+    fixed = tmp_rl.RLearner(office, "tp_rl", tmp_rl.TMPConfig(epsilon=1.0))
+    fixed.learn(plan, [office.grid_seconds(e) for e in plan])
+    assert fixed.plan(*TASK, rng)[1]
+    with pytest.raises(ValueError, match="epsilon_decay must be in"):
+        tmp_rl.TMPConfig(epsilon_decay=1.5)
+
+
 def test_r_learning_update_by_hand(office):
     learner = tmp_rl.RLearner(office, "tmp_rl", tmp_rl.TMPConfig(alpha=0.5, beta=0.25))
     e1 = office.edges[0]
