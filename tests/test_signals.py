@@ -133,7 +133,9 @@ def test_reproduce_stops_within_two_seconds_and_says_what_goes_on(tmp_path, phas
 def test_train_stops_within_two_seconds_while_it_trains_and_keeps_what_it_logged(tmp_path):
     run_dir = tmp_path / "run"
     words = ["mjxrl.train", *TINY_OMNI[:-3], "algo.total_steps=400000", "algo.num_chunks=2500", "checkpoint_every=1000"]
-    code, took, err = _stop([*words, f"run_dir={run_dir}"], "steps ", signal.SIGINT, tmp_path, after=1.5)
+    # signalled after the first progress line ("steps 320/400k 1,234/s ..."), not the header ("... env steps ->"),
+    # whose line also holds "steps ": under load the first chunk may end more than 1.5 s after the header
+    code, took, err = _stop([*words, f"run_dir={run_dir}"], "/s ", signal.SIGINT, tmp_path, after=1.5)
     _clean(code, took, err, line="interrupted: saved at")
     assert "resume=true" in err[-1], err[-3:]
     saved = sorted(int(p.name) for p in (run_dir / "checkpoints").iterdir() if p.name.isdigit())
