@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from envs.omni.primitive import OmniPrimitive, PrimitiveConfig
+from envs.omni.primitive import OmniPrimitive, PrimitiveConfig, off_segment
 from robots import omni, omni_model
 from robots.omni import PRIMITIVES
 
@@ -142,8 +142,6 @@ def test_the_path_cost_takes_the_distance_off_the_origin_goal_segment_from_the_r
     off = np.hypot(x - t * gx, y - t * gy)
     assert off > 0.01
     assert float(s1.reward) == pytest.approx(float(s0.reward) - 2.0 * off, abs=1e-5)
-    from envs.omni.primitive import off_segment
-
     goal = jnp.array([0.0, -1.0])
     assert float(off_segment(jnp.array([0.05, -0.5]), goal)) == pytest.approx(0.05, abs=1e-7)  # across
     assert float(off_segment(jnp.array([0.03, 0.04]), goal)) == pytest.approx(0.05, abs=1e-7)  # behind the start
