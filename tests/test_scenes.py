@@ -204,3 +204,33 @@ def test_scenes_are_lanes_of_one_padded_env_and_padding_changes_no_draw(optimize
     clear = np.asarray(lanes["panda_cuboid"][1].obs)[34:]
     assert np.all(clear > 0) and np.all(np.asarray(lanes["panda"][1].obs)[34:] == 0.0), "the switch reached the slot"
     assert [int(s.done) for s in lanes["panda"]] == [0, 0, 0, 0]
+
+
+def test_clearance_cost_grows_from_the_margin_to_contact(tmp_path):
+    """env.clearance_cost=k: -k x max(0, 1 - d / margin) on every step, d the arm's distance to the
+    nearest obstacle (`obstacle_distances`, checked against MuJoCo in test_collision): nothing far
+    from the box, the linear share inside the margin, k in contact (the collision's reward beside it)."""
+    cost, margin = 2.0, 0.05
+    env = _blocked_env(tmp_path, clearance_cost=cost, clearance_margin=margin, step_penalty=0.1, collision_reward=-10.0)
+    plain = _blocked_env(tmp_path, step_penalty=0.1, collision_reward=-10.0)
+    inside = _blocked_start(env)
+    assert float(env.step(inside, jnp.zeros(7)).reward) == pytest.approx(-0.1 - 10.0 - cost)
+    far = env.reset_to(env.sample_problem(jax.random.PRNGKey(0)), jax.random.PRNGKey(1))  # the box 3 m away
+    assert float(env.step(far, jnp.zeros(7)).reward) == pytest.approx(float(plain.step(far, jnp.zeros(7)).reward))
+    # the box slid along x off the gripper until the arm is 1-4 cm from it
+    boxes = inside.info["obstacles"].boxes
+    for shift in np.linspace(0.0, 0.6, 241):
+        obstacles = inside.info["obstacles"]._replace(boxes=boxes.at[0, 0].add(shift))
+        d = float(jnp.min(collision.obstacle_distances(inside.pipeline_state.qpos, obstacles)))
+        if 0.01 < d < 0.04:
+            break
+    else:
+        pytest.fail("no shift put the box 1-4 cm from the arm")
+    near = inside.replace(info={**inside.info, "obstacles": obstacles})
+    stepped = env.step(near, jnp.zeros(7))  # the zero command from rest: the arm stays where it is
+    np.testing.assert_allclose(stepped.pipeline_state.qpos, inside.pipeline_state.qpos, atol=1e-5)
+    d = float(jnp.min(collision.obstacle_distances(stepped.pipeline_state.qpos, obstacles)))
+    assert float(stepped.metrics["collisions"]) == 0.0
+    assert float(stepped.reward) == pytest.approx(-0.1 - cost * (1.0 - d / margin), abs=1e-4)
+    with pytest.raises(ValueError, match="env.clearance_margin must be > 0"):
+        ReachConfig(clearance_margin=0.0)

@@ -11,7 +11,8 @@ boost f(p) on success, with f one of
 Obstacles (`env.scene`, see `envs/panda/scene.py`) and the robot's own links are checked with the
 shared collision model (`robots.collision`) after every control step: a collision adds
 `collision_reward` (thesis: -1000) and, with `collision_ends`, ends the episode. `shaping` > 0 adds
-shaping x the step's progress towards the target (not in the thesis). Obstacles take no
+shaping x the step's progress towards the target, `clearance_cost` > 0 a cost that grows as the arm
+nears an obstacle within `clearance_margin` (neither in the thesis). Obstacles take no
 part in the MJX physics (the arm is not pushed back by them); the penalty and the episode's end are
 how the task knows them, as in the thesis. Sampled obstacle parameters are part of the observation.
 
@@ -61,6 +62,12 @@ class ReachConfig:
     # a difference of potentials: over an episode it sums to shaping x (start distance - final distance),
     # so it pays for progress, never for wandering. 0 (the thesis): the sparse reward alone.
     shaping: float = 0.0
+    # Added on every step: -clearance_cost x max(0, 1 - d / clearance_margin), d the arm's distance to
+    # the nearest obstacle (m; self-distances not counted): a cost that grows from 0 at the margin to
+    # clearance_cost at contact, so the arm learns the obstacles' nearness before it touches them.
+    # 0 (the thesis): none.
+    clearance_cost: float = 0.0
+    clearance_margin: float = 0.05  # m
     collision_ends: bool = True  # a collision ends the episode
     self_collision: bool = True  # collisions of the arm with itself count too
     clearance_obs: bool = False  # observe each link's distance to the nearest obstacle (9 values)
@@ -83,6 +90,8 @@ class ReachConfig:
         _check(self.reward in REWARDS, f"env.reward must be one of {', '.join(REWARDS)}", self.reward)
         _check(self.step_penalty >= 0, "env.step_penalty must be >= 0", self.step_penalty)
         _check(self.shaping >= 0, "env.shaping must be >= 0", self.shaping)
+        _check(self.clearance_cost >= 0, "env.clearance_cost must be >= 0", self.clearance_cost)
+        _check(self.clearance_margin > 0, "env.clearance_margin must be > 0 (m)", self.clearance_margin)
         _check(self.reset_actions >= 0, "env.reset_actions must be >= 0", self.reset_actions)
         _check(self.target_range >= 0, "env.target_range must be >= 0", self.target_range)
         _check(self.sim_dt > 0, "env.sim_dt must be > 0", self.sim_dt)
@@ -187,6 +196,8 @@ class PandaReach(Task):
         "collision_ends",
         "target_range",
         "shaping",
+        "clearance_cost",
+        "clearance_margin",
         "scene",
         "max_steps",
         "clearance_obs",
@@ -410,7 +421,9 @@ class PandaReach(Task):
         cd = info["cd"] + metrics.cartesian_step(info["gripper_pos"], pose.pos)
         oc = info["oc"] + metrics.orientation_step(info["gripper_quat"], pose.quat)
         distance = jnp.linalg.norm(info["target"] - pose.pos)
-        collided = self._clearance(data.qpos, info["obstacles"]) < 0.0
+        near = jnp.min(collision.obstacle_distances(data.qpos, info["obstacles"]))
+        clearance = jnp.minimum(near, jnp.min(collision.self_distances(data.qpos))) if cfg.self_collision else near
+        collided = clearance < 0.0
         success = (distance <= cfg.distance_threshold) & ~collided
         if isinstance(cfg.reward, str):
             boost = {"const": 0.0, "joint": jd, "cartes": cd, "orient": oc}[cfg.reward]
@@ -419,6 +432,7 @@ class PandaReach(Task):
         reward = jnp.where(success, cfg.boost - boost, -cfg.step_penalty)
         reward = reward + jnp.where(collided, cfg.collision_reward, 0.0)
         reward = reward + cfg.shaping * (jnp.linalg.norm(info["target"] - info["gripper_pos"]) - distance)
+        reward = reward - cfg.clearance_cost * jnp.clip(1.0 - near / cfg.clearance_margin, 0.0, 1.0)
 
         done = (success | (collided & cfg.collision_ends)).astype(jnp.float32)
         new_info = {
