@@ -25,6 +25,7 @@ import json
 import os
 import shutil
 import time
+from collections import Counter
 from pathlib import Path
 
 import jax
@@ -283,6 +284,9 @@ def _markdown(record: dict) -> str:
         else:
             cells.append("not reached")
         lines.append(f"| {r['env']} | {r['algo']} | {r['row']} | {r['seeds']}{mark} | " + " | ".join(cells) + " |")
+    kinds = Counter(c["device"] for c in record["cells"] if c.get("evaluation") is not None and "device" in c)
+    if len(kinds) > 1:
+        lines += ["", "Cells evaluated on: " + ", ".join(f"{k} ({n})" for k, n in kinds.most_common()) + "."]
     pending = [c for c in record["cells"] if c.get("evaluation") is None]
     if pending:
         lines += ["", f"{len(pending)} of {len(record['cells'])} cells not yet evaluated (run the command again)."]
@@ -336,6 +340,7 @@ def _evaluate(cells: list[Cell], rows: list[dict], planners: tuple, sizes: dict,
     distributed.barrier(f"mjxrl: cells evaluated from {cells[0].cfg.run_dir}")
     for cell, row in zip(cells, rows, strict=True):
         row["evaluation"] = _brief(json.loads(runs.RunDir(cell.cfg.run_dir).evaluation.read_text()))
+        row["device"] = jax.devices()[0].device_kind  # a table continued on other machines holds several
         if row["status"] != "diverged":
             row["status"] = "evaluated"
 
@@ -355,7 +360,7 @@ def _evaluated(path: Path) -> dict:
     try:
         cells = json.loads(path.read_text())["cells"]
         return {
-            c["run_dir"]: {k: c[k] for k in ("status", "evaluation", "reached_at") if k in c}
+            c["run_dir"]: {k: c[k] for k in ("status", "evaluation", "reached_at", "device") if k in c}
             for c in cells
             if c.get("evaluation") is not None
         }
@@ -521,6 +526,7 @@ class Table:
             where = runs.RunDir(c.cfg.run_dir)
             if self.finished[i] and where.evaluation.is_file():
                 r["status"], r["evaluation"] = "evaluated", _brief(json.loads(where.evaluation.read_text()))
+                r["device"] = (self.evaluated.get(r["run_dir"]) or {}).get("device", jax.devices()[0].device_kind)
             elif not where.path.exists() and r["run_dir"] in self.evaluated:  # evaluated on another machine
                 r.update(self.evaluated[r["run_dir"]])
                 self.finished[i] = True

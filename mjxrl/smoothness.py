@@ -39,7 +39,7 @@ def _problems(env, problems_fn, problem_keys, start_keys, cfg: PlannerConfig):
 
 
 # env fields that shape the reward only, never a configuration: cells apart in these share their plans
-REWARD_ONLY = ("reward", "boost", "step_penalty", "collision_reward", "shaping")
+REWARD_ONLY = ("reward", "boost", "step_penalty", "collision_reward", "shaping", "clearance_cost", "clearance_margin")
 
 
 def _identity(env, made_from) -> str:

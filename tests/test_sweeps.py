@@ -6,6 +6,7 @@ import csv
 import json
 import shutil
 
+import jax
 import pytest
 import yaml
 
@@ -141,10 +142,17 @@ def test_a_table_in_one_program_stops_continues_and_ends_as_its_cells_alone(opti
     assert (tmp_path / "out" / "tiny_smoke_curves.png").stat().st_size > 10_000
     again = reproduction.reproduce(reproduction.ReproduceArgs(**args))  # nothing left to do: read back
     assert again["rows"] == record["rows"]
+    here = jax.devices()[0].device_kind
+    assert [c["device"] for c in record["cells"]] == [here, here], "each cell records the card that evaluated it"
     shutil.move(ours, tmp_path / "away")  # the JSON came back from another machine; this cell's run did not
+    table = tmp_path / "out" / "tiny_smoke.json"
+    shipped = json.loads(table.read_text())
+    shipped["cells"][0]["device"] = "another card"
+    table.write_text(json.dumps(shipped))
     carried = reproduction.reproduce(reproduction.ReproduceArgs(**args))
     assert not ours.exists(), "a cell the JSON holds evaluated is not trained again"
-    assert carried["cells"] == record["cells"] and carried["rows"] == record["rows"]
+    assert carried["cells"] == shipped["cells"] and carried["rows"] == record["rows"]
+    assert f"Cells evaluated on: another card (1), {here} (1)." in (tmp_path / "out" / "tiny_smoke.md").read_text()
     shutil.move(tmp_path / "away", ours)
     plans = tmp_path / "runs" / "tiny" / "smoke" / "plans"
     assert len(list(plans.glob("rrt_*.npz"))) == 2, "two speeds, two sets of start configurations, each solved once"
