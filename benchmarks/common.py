@@ -49,14 +49,21 @@ def time_compiled(fn: Callable, *args, repeats: int = 3) -> tuple[float, float, 
     return compile_s, best, out
 
 
+def writable(name: str, out_dir: Path | None = None, overwrite: bool = False) -> Path:
+    """`out_dir/name.json`, where `write` may write it; else one line and exit 2 (a long benchmark
+    asks before it runs, not after)."""
+    path = (Path(out_dir) if out_dir else OUT) / f"{name}.json"
+    if path.exists() and path.resolve() not in _written and not overwrite:
+        print(f"error: {path} exists; pass --overwrite to replace it, or --out DIR / --name NAME", file=sys.stderr)
+        sys.exit(2)
+    return path
+
+
 def write(name: str, record: dict, out_dir: Path | None = None, overwrite: bool = False) -> Path:
     """`out_dir/name.json` (default outputs/benchmarks), written whole (a temporary file renamed); a
     file this process did not write is refused (one line, exit 2) unless `overwrite`."""
     out_dir = Path(out_dir) if out_dir else OUT
-    path = out_dir / f"{name}.json"
-    if path.exists() and path.resolve() not in _written and not overwrite:
-        print(f"error: {path} exists; pass --overwrite to replace it, or --out DIR / --name NAME", file=sys.stderr)
-        sys.exit(2)
+    path = writable(name, out_dir, overwrite)
     out_dir.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}")  # whole or not at all: a reader never sees half a file
     tmp.write_text(json.dumps(record, indent=2) + "\n")

@@ -27,9 +27,15 @@ door_change_recovered (TMP-RL's final cost after the door closed within 5 % of t
 transfer figures, the 95 % interval over runs of each final figure (`*_ci95`, half-widths), and
 TMP-RL's final executed time against the best possible and against the other two's intervals;
 per-episode mean and standard deviation curves) and `<name>.png` (the curves, a band over runs).
+
+Nothing is lost on a crash: with `--motion physics` every episode's moves (their seconds and outcomes)
+are journaled in `<name>.journal.jsonl` beside the JSON as they are driven, and the same command again
+replays them (the learners plan again, seconds an episode) and drives only the moves not yet driven.
+The journal is removed once the JSON is written; one of other settings is set aside as `.old.jsonl`.
 """
 
 import copy
+import json
 import os
 import time
 from collections import Counter
@@ -64,10 +70,11 @@ def physics_motion(office, args, tally: Counter, runs: int):
     mover = navigation.cell_mover(
         office.map, lib.env, lib.act, grid_vi.GridConfig(), batch, args.max_primitives, office.radius, args.noise
     )
-    rng = np.random.default_rng(12345)
+    calls = iter(range(1 << 30))
 
     def motion(edges):
         tick = time.perf_counter()
+        rng = np.random.default_rng([12345, next(calls)])  # a call's own draws: a replayed call skips none
         count, outcome = mover([office.cell(e[0]) for e in edges], [office.cell(e[2]) for e in edges], rng)
         tally["motion_seconds"] += time.perf_counter() - tick
         tally.update(outcome.tolist())
@@ -76,6 +83,66 @@ def physics_motion(office, args, tally: Counter, runs: int):
         return count * office.seconds_per_primitive + np.where(outcome == "success", 0.0, args.failure_s)
 
     return motion
+
+
+class Journal:
+    """The physics' answers of a run, one JSON line a motion call (its edges, seconds and tally) after
+    a line of the run's settings, appended and synced as each call ends. A journal of the same
+    settings is replayed: call k returns its journaled answer while its edges are call k's of this
+    run (the runs are deterministic given their seeds), and from the first call that differs on
+    everything is driven again."""
+
+    def __init__(self, path: Path, settings: dict):
+        self.path, self.settings, self.entries, self.calls, self.replayed = path, settings, [], 0, 0
+        if path.is_file():
+            lines = path.read_text().splitlines()
+            head, entries = (json.loads(lines[0]) if lines else None), []
+            for line in lines[1:]:
+                try:
+                    entries.append(json.loads(line))
+                except ValueError:  # a line cut short by the crash: the calls before it count
+                    break
+            if head == settings:
+                self.entries = entries
+                print(f"continuing from {path}: {len(entries)} motion calls journaled", flush=True)
+            else:
+                aside = path.with_suffix(".old.jsonl")
+                path.replace(aside)
+                print(f"{path} holds a run of other settings: set aside as {aside}", flush=True)
+        self._rewrite()
+
+    def _rewrite(self) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = self.path.with_name(f".{self.path.name}.tmp")
+        tmp.write_text("".join(json.dumps(x) + "\n" for x in (self.settings, *self.entries)))
+        tmp.replace(self.path)
+
+    def wrap(self, motion, tally: Counter):
+        """`motion` answered from the journal where it can, journaling what it drives."""
+
+        def journaled(edges):
+            k, key = self.calls, [[str(x) for x in e] for e in edges]
+            self.calls += 1
+            if k < len(self.entries):
+                entry = self.entries[k]
+                if entry["edges"] == key:
+                    tally.update(entry["tally"])
+                    self.replayed += 1
+                    return np.asarray(entry["seconds"], float)
+                print(f"motion call {k + 1} differs from the journal's: driven again from it on", flush=True)
+                self.entries = self.entries[:k]
+                self._rewrite()
+            before = dict(tally)
+            seconds = np.asarray(motion(edges), float)
+            delta = {n: v - before.get(n, 0) for n, v in tally.items() if v != before.get(n, 0)}
+            self.entries.append({"edges": key, "seconds": seconds.tolist(), "tally": delta})
+            with self.path.open("a") as f:
+                f.write(json.dumps(self.entries[-1]) + "\n")
+                f.flush()
+                os.fsync(f.fileno())
+            return seconds
+
+        return journaled
 
 
 def shown(what: str, since: float):
@@ -90,7 +157,7 @@ def shown(what: str, since: float):
 
 
 def main() -> None:
-    from common import arguments, header, write
+    from common import arguments, header, writable, write
 
     parser = arguments(__doc__, "tmp_rl")
     parser.add_argument("--runs", type=int, default=50)
@@ -113,8 +180,12 @@ def main() -> None:
         parser.error(f"--workers must be >= 1, got {args.workers}")
     if not 0 <= args.epsilon_decay <= 1:
         parser.error(f"--epsilon-decay must be in [0, 1], got {args.epsilon_decay}")
+    path = writable(args.name, args.out, args.overwrite)  # refused now, not after the run
     from planners import tmp_rl
 
+    physics = args.motion == "physics"
+    settings = {k: v for k, v in vars(args).items() if k not in ("out", "name", "overwrite", "workers")}
+    journal = Journal(path.with_suffix(".journal.jsonl"), settings) if physics else None
     office = tmp_rl.Office(DOMAIN)
     cfg = tmp_rl.TMPConfig(epsilon_decay=args.epsilon_decay)
     closed = dict(office.p_open, **{DOOR: 0.0})
@@ -122,13 +193,12 @@ def main() -> None:
     best_closed = office.best_expected(*TASK, closed)
     best_transfer = office.best_expected(TRANSFER_START, *TASK[1:])
     tally: Counter = Counter()
-    physics = args.motion == "physics"
     tick = time.perf_counter()
     # every run of an experiment in lockstep: main and door first, then the transfer, which continues
     # the main experiment's TMP-RL learners with the start moved (against TMP-RL from scratch there)
     first = [(k, m, s) for k in ("main", "door") for m in METHODS for s in range(args.runs)]
     jobs = [tmp_rl.Job(m, TASK, s, (args.episodes // 2, DOOR) if k == "door" else None) for k, m, s in first]
-    motion = physics_motion(office, args, tally, len(jobs)) if physics else None
+    motion = journal.wrap(physics_motion(office, args, tally, len(jobs)), tally) if physics else None
     done = tmp_rl.experiments(office, jobs, args.episodes, cfg, motion, args.workers, shown("main and door", tick))
     print(
         f"main and door: {len(jobs)} runs x {args.episodes} episodes in {time.perf_counter() - tick:.0f} s", flush=True
@@ -140,7 +210,7 @@ def main() -> None:
     learned = [copy.deepcopy(r["learner"]) for r in results["main"]["tmp_rl"]]
     second = [tmp_rl.Job("tmp_rl", moved, s + 10_000, None, learned[s]) for s in range(args.runs)]
     second += [tmp_rl.Job("tmp_rl", moved, s + 10_000) for s in range(args.runs)]
-    motion = physics_motion(office, args, tally, len(second)) if physics else None
+    motion = journal.wrap(physics_motion(office, args, tally, len(second)), tally) if physics else None
     done = tmp_rl.experiments(
         office, second, args.episodes // 2, cfg, motion, args.workers, shown("transfer", time.perf_counter())
     )
@@ -214,8 +284,10 @@ def main() -> None:
             "moves_longer_than_grid": tally["more_primitives_than_grid"],
             "moves_shorter_than_grid": tally["fewer"],
             "seconds": round(tally["motion_seconds"], 1),  # in the physics, compilation included
+            # episodes' moves a crashed run had driven, replayed from its journal (0: one process ran it all)
+            "replayed_motion_calls": journal.replayed,
         },
-        seconds=round(seconds, 1),
+        seconds=round(seconds, 1),  # this process' wall time
         planning_seconds=round(planning, 1),  # the learners choosing their plans (clingo calls), summed over runs
         workers=args.workers,  # processes the planning was spread over
         task={"start": TASK[0], "pickup": TASK[1], "deliver": TASK[2]},
@@ -227,6 +299,8 @@ def main() -> None:
         domain=str(DOMAIN.relative_to(ROOT)),
     )
     path = write(args.name, record, args.out, args.overwrite)
+    if journal is not None:
+        journal.path.unlink()  # the JSON holds the run now
     plot(curves, figures, path.with_suffix(".png"), args)
     for k, v in figures.items():
         print(f"{k:>32}: {v:.1f}" if isinstance(v, float) else f"{k:>32}: {v}")

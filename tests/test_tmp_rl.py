@@ -175,3 +175,50 @@ def test_doors_and_rooms_leave_room_for_the_base(office):
         r, c = office.cell(loc)
         assert not m.occupied[r - 1 : r + 2, c - 1 : c + 2].any(), loc  # a wall within a cell closes it
     assert all(v["primitives"] >= 1 for v in office.motion.values())
+
+
+@pytest.mark.slow
+def test_the_benchmark_goes_on_from_its_journal_after_a_crash(tmp_path):
+    """`benchmarks/tmp_rl.py` with every move in the physics, killed (SIGKILL) once its first episode's
+    moves are journaled: the same command replays them, drives the rest, and ends with the figures of a
+    run never stopped; the JSON says how many calls were replayed and the journal is gone."""
+    import json
+    import subprocess
+    import sys
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "tmp_rl.py"
+    command = [sys.executable, str(script), "--runs", "2", "--episodes", "4", "--max-primitives", "4"]
+    command += ["--workers", "1", "--out", str(tmp_path)]
+    whole = subprocess.run([*command, "--name", "whole"], capture_output=True, text=True, timeout=1200)
+    assert whole.returncode == 0, whole.stderr[-2000:]
+    journal = tmp_path / "cut.journal.jsonl"
+    cut = subprocess.Popen([*command, "--name", "cut"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 1200
+    while cut.poll() is None and time.time() < deadline:
+        if journal.is_file() and len(journal.read_text().splitlines()) >= 2:  # the settings, one call
+            break
+        time.sleep(0.02)
+    cut.kill()
+    cut.wait()
+    assert journal.is_file(), "the run was killed after its first motion call, before its end"
+    kept = len(journal.read_text().splitlines()) - 1
+    again = subprocess.run([*command, "--name", "cut"], capture_output=True, text=True, timeout=1200)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert f"continuing from {journal}: {kept} motion calls journaled" in again.stdout
+    a, b = (json.loads((tmp_path / f"{n}.json").read_text()) for n in ("whole", "cut"))
+    assert a["physics"]["replayed_motion_calls"] == 0 and b["physics"]["replayed_motion_calls"] == kept >= 1
+    assert b["curves"] == a["curves"] and b["figures"] == a["figures"]
+    assert b["physics"]["outcomes"] == a["physics"]["outcomes"] and b["physics"]["moves"] == a["physics"]["moves"]
+    assert not journal.exists() and not (tmp_path / "whole.journal.jsonl").exists()
+    # settings of another run: the journal is set aside, not replayed into it
+    journal.write_text(json.dumps({"runs": 99}) + "\n")
+    other = subprocess.run(
+        [*command, "--name", "cut", "--overwrite", "--episodes", "5"], capture_output=True, text=True, timeout=1200
+    )
+    assert other.returncode == 0 and "set aside as" in other.stdout
+    assert json.loads((tmp_path / "cut.json").read_text())["physics"]["replayed_motion_calls"] == 0
+    assert (tmp_path / "cut.journal.old.jsonl").is_file()
+    refused = subprocess.run([*command, "--name", "cut"], capture_output=True, text=True, timeout=120)
+    assert (
+        refused.returncode == 2 and "exists; pass --overwrite" in refused.stderr and "Traceback" not in refused.stderr
+    )
