@@ -32,13 +32,12 @@ scales:
       ddpg: *off
     protocol: {n_configs: 500, repeats: 10, safety_configs: 1000, batch: 5000}
   cpu:                            # about an hour on two cores: SAC at every reward and speed (the thesis'
-                                  # rows and the same with our progress shaping, `_shaped`, 200 k steps: the shaped
-                                  # rows at 0.2 and 1.0 reach training success 0.99 by 175 k; the shaped 0.1 rows with
-                                  # 64 arms and 600 k steps, a program of their own), PPO, TD3 and DDPG at const 0.2
+                                  # rows and the same with our progress shaping, `_shaped`; the shaped 0.1 rows with
+                                  # 64 arms and 500 k steps, a program of their own), PPO, TD3 and DDPG at const 0.2
     train: [network=thesis, eval_episodes=64]
     algo_train:
       ppo: [algo.num_envs=64, algo.total_steps=1500000, algo.num_chunks=15]
-      sac: [algo.num_envs=32, algo.total_steps=200000, algo.num_chunks=10]
+      sac: [algo.num_envs=32, algo.total_steps=250000, algo.num_chunks=10]
       td3: &off_cpu [algo.num_envs=64, algo.total_steps=600000, algo.num_chunks=12]
       ddpg: *off_cpu
     protocol: {n_configs: 200, repeats: 5, safety_configs: 50, batch: 1000}
@@ -57,13 +56,13 @@ scales:
       cartes_1.0: [env.reward=cartes, env.max_speed=1.0]
       orient_1.0: [env.reward=orient, env.max_speed=1.0]
       const_0.1_shaped: [env.reward=const, env.max_speed=0.1, env.shaping=10,
-                         algo.num_envs=64, algo.total_steps=600000]
+                         algo.num_envs=64, algo.total_steps=500000]
       joint_0.1_shaped: [env.reward=joint, env.max_speed=0.1, env.shaping=10,
-                         algo.num_envs=64, algo.total_steps=600000]
+                         algo.num_envs=64, algo.total_steps=500000]
       cartes_0.1_shaped: [env.reward=cartes, env.max_speed=0.1, env.shaping=10,
-                         algo.num_envs=64, algo.total_steps=600000]
+                         algo.num_envs=64, algo.total_steps=500000]
       orient_0.1_shaped: [env.reward=orient, env.max_speed=0.1, env.shaping=10,
-                         algo.num_envs=64, algo.total_steps=600000]
+                         algo.num_envs=64, algo.total_steps=500000]
       const_0.2_shaped: [env.reward=const, env.max_speed=0.2, env.shaping=10]
       joint_0.2_shaped: [env.reward=joint, env.max_speed=0.2, env.shaping=10]
       cartes_0.2_shaped: [env.reward=cartes, env.max_speed=0.2, env.shaping=10]
