@@ -178,15 +178,18 @@ def test_doors_and_rooms_leave_room_for_the_base(office):
 
 
 @pytest.mark.slow
-def test_the_benchmark_goes_on_from_its_journal_after_a_crash(tmp_path):
+def test_the_benchmark_goes_on_from_its_journal_after_a_crash(tmp_path, monkeypatch):
     """`benchmarks/tmp_rl.py` with every move in the physics, killed (SIGKILL) once its first episode's
     moves are journaled: the same command replays them, drives the rest, and ends with the figures of a
     run never stopped; the JSON says how many calls were replayed and the journal is gone."""
     import json
+    import os
     import subprocess
     import sys
 
-    script = Path(__file__).resolve().parents[1] / "benchmarks" / "tmp_rl.py"
+    root = Path(__file__).resolve().parents[1]
+    script = root / "benchmarks" / "tmp_rl.py"
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(filter(None, (str(root), os.environ.get("PYTHONPATH")))))
     command = [sys.executable, str(script), "--runs", "2", "--episodes", "4", "--max-primitives", "4"]
     command += ["--workers", "1", "--out", str(tmp_path)]
     whole = subprocess.run([*command, "--name", "whole"], capture_output=True, text=True, timeout=1200)
