@@ -28,7 +28,10 @@
 # at a chunk boundary before its call's end (time_limit=) and the same part continues it in the next
 # call. Each JSON is copied to $OUT (default: the state's out/) as soon as its step ends, so a call cut
 # short returns what it measured. A table's planned sets (the smoothness protocol's RRT and PRM paths)
-# come back as <table>_plans.tgz beside its JSON: commit both, and a fresh machine plans none again.
+# come back as <table>_plans.tgz beside its JSON: commit both, and a fresh machine plans none again. The
+# cells a call leaves mid-program come back as <table>_runs.tgz (their latest checkpoints, where they fit
+# what a call returns): put it in the checkout's git-ignored .gpu_carry/ (MJXRL_GPU_CARRY), carried with
+# the next call, and a fresh machine trains them on from there.
 # SMOKE=1 runs every part at tiny sizes (tests/test_gpu_script.py);
 # GPU_DRY=1 prints each step with its bound instead of running it.
 set -uo pipefail
@@ -85,6 +88,14 @@ json.dump(record, open(sys.argv[2], "w"), indent=1)
 print(f"== going on from {sys.argv[1]}: {len(cells) - len(unfinished)} evaluated cells kept, {len(unfinished)} to train")
 PY
   fi
+  # the cells a GPU left mid-program (checkpoints, no evaluation), carried from that machine in the
+  # checkout's git-ignored $MJXRL_GPU_CARRY (default .gpu_carry): they train on from their checkpoints
+  # here, not from zero (the primitives table's programs take three 10-minute calls each)
+  local cells="$runs/$1/$scale" kept_runs="$1${suffix}_runs.tgz"
+  local carried_runs=${MJXRL_GPU_CARRY:-.gpu_carry}/$kept_runs
+  if [ ! -d "$cells" ] && [ -f "$carried_runs" ]; then
+    mkdir -p "$cells" && tar -xzf "$carried_runs" -C "$cells" && echo "== unfinished cells from $carried_runs: $(find "$cells" -name checkpoints -type d | wc -l)"
+  fi
   # the planners' paths a GPU solved for this table's protocol (the smoothness table's RRT and PRM:
   # 1-2 min a configuration set of 500 on an H200, nine sets), kept in the checkout as one archive
   local plans="$runs/$1/$scale/plans" kept="$1${suffix}_plans.tgz"
@@ -105,7 +116,43 @@ PY
   step "$(left)" python -m mjxrl.reproduce "table=$1" "scale=$scale" "runs=$runs" "out=$results" "time_limit=$stop"
   kill "$watcher" 2>/dev/null; wait "$watcher" 2>/dev/null
   keep_plans "$plans" "$kept"
+  keep_runs "$cells" "$kept_runs"
   publish "$1$suffix.json" "$1$suffix.md" "$1${suffix}_curves.png"
+}
+keep_runs() {  # DIR NAME: DIR's unfinished cells (each with its latest checkpoint alone) as $results/NAME,
+  # then to $OUT, where they fit what a call returns (15 MiB: an on-policy table's; an off-policy cell's
+  # checkpoint holds its replay buffer); none unfinished, or too large: no archive
+  local dir=$1 name=$2
+  rm -f "$results/$name" "$out/$name"
+  [ -d "$dir" ] || return 0
+  python - "$dir" "$results/$name" <<'PY' || return 0
+import sys
+import tarfile
+from pathlib import Path
+
+root, target = Path(sys.argv[1]), Path(sys.argv[2])
+files, kept = [], 0
+for checkpoints in sorted(root.glob("**/checkpoints")):
+    cell = checkpoints.parent
+    steps = [p for p in checkpoints.iterdir() if p.is_dir() and p.name.isdigit()]
+    if (cell / "evaluation.json").is_file() or not steps:
+        continue
+    latest, kept = max(steps, key=lambda p: int(p.name)), kept + 1
+    files += [p for p in cell.rglob("*") if p.is_file() and (checkpoints not in p.parents or latest in p.parents)]
+if not files:
+    sys.exit(1)
+size = sum(p.stat().st_size for p in files)
+if size > 15 * 2**20:
+    print(f"== the unfinished cells' runs are {size / 2**20:.0f} MiB, over what a call returns: not kept")
+    sys.exit(1)
+tmp = target.with_name(target.name + ".tmp")
+with tarfile.open(tmp, "w:gz") as tar:
+    for p in files:
+        tar.add(p, arcname=str(p.relative_to(root)))
+tmp.replace(target)
+print(f"== {kept} unfinished cells kept as {target.name} ({size / 2**20:.1f} MiB)")
+PY
+  publish "$name"
 }
 keep_plans() {  # DIR NAME: the solved sets of DIR (whole files only) as $results/NAME, then to $OUT
   local dir=$1 name=$2

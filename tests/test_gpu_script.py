@@ -213,3 +213,35 @@ def test_a_tables_planned_sets_travel_with_the_checkout(tmp_path):
     assert (tmp_path / "state" / "runs" / "smoothness" / "smoke" / "plans" / "rrt_0123.npz").read_bytes() == b"paths"
     with tarfile.open(tmp_path / "out" / "smoothness_smoke_plans.tgz") as tar:
         assert [m.name.removeprefix("./") for m in tar.getmembers() if m.isfile()] == ["rrt_0123.npz"]
+
+
+def test_the_cells_a_call_leaves_mid_program_travel_to_the_next_machine(tmp_path):
+    """A table's unfinished cells (checkpoints, no evaluation) come back as one archive holding each one's
+    latest checkpoint; an evaluated cell's run does not travel. A fresh machine given the archive in
+    MJXRL_GPU_CARRY unpacks it where the table's runs live before the table goes on."""
+    import tarfile
+
+    cells = tmp_path / "state" / "runs" / "smoothness" / "smoke" / "panda" / "sac"
+    left, done = cells / "const_0.2" / "seed0", cells / "joint_1.0" / "seed0"
+    for cell in (left, done):
+        for step in ("10", "20"):
+            (cell / "checkpoints" / step).mkdir(parents=True)
+            (cell / "checkpoints" / step / "state").write_bytes(step.encode())
+        (cell / "metrics.csv").write_text("env_steps\n10\n20\n")
+    (done / "evaluation.json").write_text("{}")
+    first = gpu_sh(tmp_path, "smoothness", GPU_DRY="1")
+    assert first.returncode == 0, first.stderr
+    assert "== 1 unfinished cells kept as smoothness_smoke_runs.tgz" in first.stdout, first.stdout
+    with tarfile.open(tmp_path / "out" / "smoothness_smoke_runs.tgz") as tar:
+        names = sorted(m.name for m in tar.getmembers() if m.isfile())
+    assert names == ["panda/sac/const_0.2/seed0/checkpoints/20/state", "panda/sac/const_0.2/seed0/metrics.csv"]
+    carry = tmp_path / "carry"
+    carry.mkdir()
+    (tmp_path / "out" / "smoothness_smoke_runs.tgz").replace(carry / "smoothness_smoke_runs.tgz")
+    fresh = tmp_path / "fresh"
+    again = gpu_sh(fresh, "smoothness", GPU_DRY="1", MJXRL_GPU_CARRY=str(carry))
+    assert again.returncode == 0, again.stderr
+    assert "unfinished cells from" in again.stdout, again.stdout
+    unpacked = fresh / "state" / "runs" / "smoothness" / "smoke" / "panda" / "sac" / "const_0.2" / "seed0"
+    assert (unpacked / "checkpoints" / "20" / "state").read_bytes() == b"20"
+    assert not (unpacked / "checkpoints" / "10").exists()
