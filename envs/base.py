@@ -77,6 +77,9 @@ class Task(Env):
     # Config fields that fix array shapes a program's cells must share (`padded` sets them alike);
     # cells that differ only in them and in traceable fields are grouped into one program.
     shape_fields: tuple[str, ...] = ()
+    # Config fields that shape the reward only, never a configuration (a problem, a start, the physics):
+    # cells apart only in these solve the same planning problems (`mjxrl.smoothness` shares their plans).
+    reward_only: tuple[str, ...] = ()
 
     @classmethod
     def padded(cls, configs: list) -> list:

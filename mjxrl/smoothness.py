@@ -38,15 +38,12 @@ def _problems(env, problems_fn, problem_keys, start_keys, cfg: PlannerConfig):
     return jax.tree.map(lambda *xs: jax.numpy.concatenate(xs), *parts)
 
 
-# env fields that shape the reward only, never a configuration: cells apart in these share their plans
-REWARD_ONLY = ("reward", "boost", "step_penalty", "collision_reward", "shaping", "clearance_cost", "clearance_margin")
-
-
 def _identity(env, made_from) -> str:
-    """What a set of planning problems is made from: the env's settings (less REWARD_ONLY) and the
-    PRNG keys. The problems themselves are no key: their IK goal sets come out a few ulps apart in
-    another process on a GPU, which would solve the same configurations again."""
-    kept = {k: v for k, v in dataclasses.asdict(env.config).items() if k not in REWARD_ONLY}
+    """What a set of planning problems is made from: the env's settings (less its `reward_only` fields,
+    so cells apart only in the reward share their plans) and the PRNG keys. The problems themselves
+    are no key: their IK goal sets come out a few ulps apart in another process on a GPU, which would
+    solve the same configurations again."""
+    kept = {k: v for k, v in dataclasses.asdict(env.config).items() if k not in env.reward_only}
     digest = hashlib.sha256(f"{type(env).__qualname__} {sorted(kept.items())!r}".encode())
     for leaf in jax.tree.leaves(jax.device_get(made_from)):
         digest.update(np.ascontiguousarray(leaf).tobytes())

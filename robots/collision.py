@@ -288,12 +288,16 @@ def frame_clearances(q: jax.Array, obstacles: Obstacles) -> jax.Array:
     return jnp.stack([jnp.min(jnp.where(frames == f, d, jnp.inf)) for f in range(NUM_FRAMES)])
 
 
+def nearest(q: jax.Array, obstacles: Obstacles, self_collision: bool = True) -> tuple[jax.Array, jax.Array]:
+    """(the smallest signed distance of the robot to the obstacles, `clearance`: that and, optionally,
+    the smallest to itself), for a caller that needs the obstacles' part too."""
+    near = jnp.min(obstacle_distances(q, obstacles))
+    return near, (jnp.minimum(near, jnp.min(self_distances(q))) if self_collision else near)
+
+
 def clearance(q: jax.Array, obstacles: Obstacles, self_collision: bool = True) -> jax.Array:
     """The smallest signed distance of the robot to the obstacles and (optionally) to itself."""
-    d = jnp.min(obstacle_distances(q, obstacles))
-    if self_collision:
-        d = jnp.minimum(d, jnp.min(self_distances(q)))
-    return d
+    return nearest(q, obstacles, self_collision)[1]
 
 
 def in_collision(q: jax.Array, obstacles: Obstacles, margin: float = 0.0, self_collision: bool = True) -> jax.Array:

@@ -207,6 +207,37 @@ def test_an_edge_check_block_by_block_agrees_with_the_whole_edge_at_once(problem
     assert 0.2 < wide.mean() < 0.9, wide.mean()  # both kinds of answer are there to agree on
 
 
+def test_the_reach_fields_named_reward_only_leave_every_configuration_alone():
+    """The fields `PandaReach.reward_only` names (the plans of cells apart only in these are shared)
+    change no problem, start or observation of an episode; max_speed, not named, moves the starts."""
+    from envs.panda.reach import PandaReach, ReachConfig
+
+    env = PandaReach(ReachConfig())
+    other = {"reward": "cartes", "boost": 3.0, "step_penalty": 0.5, "collision_reward": -1000.0, "shaping": 10.0}
+    other |= {"clearance_cost": 2.0, "clearance_margin": 0.2}
+    assert set(other) == set(env.reward_only) <= set(env.traceable)
+    keys = jax.random.split(jax.random.PRNGKey(3), 8)
+
+    @jax.jit
+    def episodes(values):
+        e = env.with_values(values)
+        problems = jax.vmap(e.sample_problem)(keys)
+        state = jax.vmap(e.reset_to)(problems, keys)
+        return problems, state.pipeline_state.qpos, state.obs
+
+    def values(**changed):
+        fields = {f: changed.get(f, getattr(env.config, f)) for f in env.traceable}
+        return {f: jax.tree.map(jnp.asarray, env.encode(f, v)) for f, v in fields.items()}
+
+    base = jax.device_get(episodes(values()))
+    for field, value in other.items():
+        again = jax.device_get(episodes(values(**{field: value})))
+        for a, b in zip(jax.tree.leaves(base), jax.tree.leaves(again), strict=True):
+            np.testing.assert_array_equal(a, b, err_msg=field)
+    faster = jax.device_get(episodes(values(max_speed=1.0)))
+    assert not np.allclose(base[1], faster[1])  # the start walk is max_speed's
+
+
 def test_kept_plans_are_found_by_what_their_problems_are_made_from(tmp_path, monkeypatch):
     """The smoothness comparison keeps the planners' paths under the env's settings (less the
     reward's) and the configurations' keys, not the problems' bits: problems a few ulps apart (as

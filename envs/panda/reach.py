@@ -204,6 +204,15 @@ class PandaReach(Task):
     )
     choices = {"reward": REWARDS}
     shape_fields = PADS
+    reward_only = (
+        "reward",
+        "boost",
+        "step_penalty",
+        "collision_reward",
+        "shaping",
+        "clearance_cost",
+        "clearance_margin",
+    )
 
     WALK_TRIES = 1  # candidate start walks per reset; the first collision-free one is used
     COLLISION_TRIES = 4  # candidate targets per reset checked for collisions
@@ -421,8 +430,7 @@ class PandaReach(Task):
         cd = info["cd"] + metrics.cartesian_step(info["gripper_pos"], pose.pos)
         oc = info["oc"] + metrics.orientation_step(info["gripper_quat"], pose.quat)
         distance = jnp.linalg.norm(info["target"] - pose.pos)
-        near = jnp.min(collision.obstacle_distances(data.qpos, info["obstacles"]))
-        clearance = jnp.minimum(near, jnp.min(collision.self_distances(data.qpos))) if cfg.self_collision else near
+        near, clearance = collision.nearest(data.qpos, info["obstacles"], cfg.self_collision)
         collided = clearance < 0.0
         success = (distance <= cfg.distance_threshold) & ~collided
         if isinstance(cfg.reward, str):
