@@ -32,12 +32,14 @@ scales:
       ddpg: *off
     protocol: {n_configs: 500, repeats: 10, safety_configs: 1000, batch: 5000}
   cpu:                            # about an hour on two cores: SAC at every reward and speed (the thesis'
-                                  # rows and the same with our progress shaping, `_shaped`; the shaped 0.1 rows with
-                                  # 64 arms and 500 k steps, a program of their own), PPO, TD3 and DDPG at const 0.2
+                                  # rows and the same with our progress shaping, `_shaped`), 32 arms and
+                                  # batches of 128 (half the cost of an update of 256, found one cell at a
+                                  # time), 250 k steps a cell, the 1.0 rows 350 k and the shaped 0.1 rows
+                                  # 64 arms and 500 k (three programs); PPO, TD3 and DDPG at const 0.2
     train: [network=thesis, eval_episodes=64]
     algo_train:
       ppo: [algo.num_envs=64, algo.total_steps=1500000, algo.num_chunks=15]
-      sac: [algo.num_envs=32, algo.total_steps=250000, algo.num_chunks=10]
+      sac: [algo.num_envs=32, algo.total_steps=250000, algo.num_chunks=10, algo.batch_size=128]
       td3: &off_cpu [algo.num_envs=64, algo.total_steps=600000, algo.num_chunks=12]
       ddpg: *off_cpu
     protocol: {n_configs: 200, repeats: 5, safety_configs: 50, batch: 1000}
@@ -51,10 +53,10 @@ scales:
       joint_0.2: [env.reward=joint, env.max_speed=0.2]
       cartes_0.2: [env.reward=cartes, env.max_speed=0.2]
       orient_0.2: [env.reward=orient, env.max_speed=0.2]
-      const_1.0: [env.reward=const, env.max_speed=1.0]
-      joint_1.0: [env.reward=joint, env.max_speed=1.0]
-      cartes_1.0: [env.reward=cartes, env.max_speed=1.0]
-      orient_1.0: [env.reward=orient, env.max_speed=1.0]
+      const_1.0: [env.reward=const, env.max_speed=1.0, algo.total_steps=350000]
+      joint_1.0: [env.reward=joint, env.max_speed=1.0, algo.total_steps=350000]
+      cartes_1.0: [env.reward=cartes, env.max_speed=1.0, algo.total_steps=350000]
+      orient_1.0: [env.reward=orient, env.max_speed=1.0, algo.total_steps=350000]
       const_0.1_shaped: [env.reward=const, env.max_speed=0.1, env.shaping=10,
                          algo.num_envs=64, algo.total_steps=500000]
       joint_0.1_shaped: [env.reward=joint, env.max_speed=0.1, env.shaping=10,
@@ -67,10 +69,10 @@ scales:
       joint_0.2_shaped: [env.reward=joint, env.max_speed=0.2, env.shaping=10]
       cartes_0.2_shaped: [env.reward=cartes, env.max_speed=0.2, env.shaping=10]
       orient_0.2_shaped: [env.reward=orient, env.max_speed=0.2, env.shaping=10]
-      const_1.0_shaped: [env.reward=const, env.max_speed=1.0, env.shaping=10]
-      joint_1.0_shaped: [env.reward=joint, env.max_speed=1.0, env.shaping=10]
-      cartes_1.0_shaped: [env.reward=cartes, env.max_speed=1.0, env.shaping=10]
-      orient_1.0_shaped: [env.reward=orient, env.max_speed=1.0, env.shaping=10]
+      const_1.0_shaped: [env.reward=const, env.max_speed=1.0, env.shaping=10, algo.total_steps=350000]
+      joint_1.0_shaped: [env.reward=joint, env.max_speed=1.0, env.shaping=10, algo.total_steps=350000]
+      cartes_1.0_shaped: [env.reward=cartes, env.max_speed=1.0, env.shaping=10, algo.total_steps=350000]
+      orient_1.0_shaped: [env.reward=orient, env.max_speed=1.0, env.shaping=10, algo.total_steps=350000]
     algo_rows:
       ppo: [const_0.2, const_0.2_shaped]
       td3: [const_0.2, const_0.2_shaped]
