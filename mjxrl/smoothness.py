@@ -50,16 +50,24 @@ def _identity(env, made_from) -> str:
     return digest.hexdigest()
 
 
-def _close(kept, now) -> bool:
-    return kept is not None and kept.shape == now.shape and bool(np.allclose(kept, now, atol=1e-4))
+def _close(kept, now) -> np.ndarray:
+    """Per problem: whether the kept start (or target) is this one within 1e-4 (all False where the
+    kept set holds other shapes: another size of the set)."""
+    if kept is None or kept.shape != now.shape:
+        return np.zeros(now.shape[0], bool)
+    return np.isclose(kept, now, atol=1e-4).reshape(now.shape[0], -1).all(axis=1)
 
 
 def _solved(name: str, problems, keys, made_of: str, cfg: PlannerConfig, plans, budget: int, progress) -> dict:
     """`solve`'s path lengths and successes of every problem, from `plans` (a directory) where it holds
     them under `made_of` (`_identity`), else solved in batches that fit `budget` bytes
-    (`planners.sampling.batches`). A kept set is used only where its problems' starts and targets
-    are these within 1e-4 (a change of how problems are made solves them again)."""
-    path, posed = None, {}
+    (`planners.sampling.batches`). A kept problem is used only where its start and target are this
+    one's within 1e-4; the others (a change of how problems are made, or one draw of a set that came
+    out otherwise on another card) are solved again, alone: each problem's paths are its own, whatever
+    batch it is solved in."""
+    path, posed, kept = None, {}, None
+    n = int(keys.shape[0])
+    again = np.ones(n, bool)
     if plans is not None:
         posed = {k: np.asarray(getattr(problems, k), np.float32) for k in POSED}
         digest = hashlib.sha256(f"{name} {cfg!r} {made_of}".encode())
@@ -67,11 +75,18 @@ def _solved(name: str, problems, keys, made_of: str, cfg: PlannerConfig, plans, 
         if path.is_file():
             with np.load(path) as f:
                 kept = {k: f[k] for k in f.files}
-            if all(_close(kept.get(k), v) for k, v in posed.items()):
+            again = ~np.all([_close(kept.get(k), v) for k, v in posed.items()], axis=0)
+            if not again.any():
                 return {k: kept[k] for k in FIELDS}
     report = None if progress is None else (lambda done, total: progress(f"{name} planning", done, total))
-    result, _, _ = batches.solve_batches(name, problems, keys, cfg, budget, PLAN_BATCH, report)
+    index = np.flatnonzero(again)
+    part = problems if again.all() else jax.tree.map(lambda x: x[index], problems)
+    result, _, _ = batches.solve_batches(name, part, keys[index], cfg, budget, PLAN_BATCH, report)
     out = {k: np.asarray(getattr(result, k)) for k in FIELDS}
+    if not again.all():  # the kept paths of the others, these solved again in their places
+        solved, out = out, {k: kept[k].copy() for k in FIELDS}
+        for k in FIELDS:
+            out[k][index] = solved[k]
     if path is not None:  # over several processes, whichever solved them (each its own cells)
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_suffix(f".tmp{jax.process_index()}.npz")

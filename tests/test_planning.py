@@ -1,5 +1,6 @@
 """Batched planners: IK goal sets, collision-free paths (dense re-check), PRM against SciPy's Dijkstra."""
 
+import collections
 import dataclasses
 import importlib
 import json
@@ -255,22 +256,26 @@ def test_kept_plans_are_found_by_what_their_problems_are_made_from(tmp_path, mon
     faster = smoothness._identity(PandaReach(ReachConfig(max_speed=1.0)), (keys, starts))
     other = smoothness._identity(PandaReach(ReachConfig()), configuration_keys(1, 4, 2))
     assert len({same, faster, other}) == 3
-    calls = []
+    calls, solved_starts = [], []
+    posed = collections.namedtuple("Posed", "start target goals")  # the fields a kept set is checked against
 
     def solve(name, problems, k, cfg, budget, most=None, progress=None):
         calls.append(name)
+        solved_starts.append(np.asarray(problems.start))
+        # a problem's paths are its own: here its length is a function of its start alone
+        jd = np.asarray(problems.start).sum(axis=1) + {"rrt": 0.0, "prm": 100.0}[name]
         n = k.shape[0]
-        result = types.SimpleNamespace(jd=np.arange(n, dtype=float), cd=np.ones(n), success=np.ones(n, bool))
+        result = types.SimpleNamespace(jd=jd, cd=np.ones(n), success=np.ones(n, bool))
         return result, None, 0.0
 
     monkeypatch.setattr(smoothness.batches, "solve_batches", solve)
     rng = np.random.default_rng(0)
-    problems = types.SimpleNamespace(  # the fields a kept set is checked against, and goal sets
+    problems = posed(
         start=rng.uniform(-1, 1, (4, 7)).astype(np.float32),
         target=rng.uniform(-1, 1, (4, 3)).astype(np.float32),
         goals=rng.uniform(-1, 1, (4, 3, 7)).astype(np.float32),
     )
-    one_ulp = types.SimpleNamespace(**{k: np.nextafter(v, np.float32(2)) for k, v in vars(problems).items()})
+    one_ulp = posed(*(np.nextafter(v, np.float32(2)) for v in problems))
     cfg = PlannerConfig()
     first = smoothness._solved("rrt", problems, keys, same, cfg, tmp_path, 1 << 30, None)
     again = smoothness._solved("rrt", one_ulp, keys, same, cfg, tmp_path, 1 << 30, None)
@@ -279,6 +284,17 @@ def test_kept_plans_are_found_by_what_their_problems_are_made_from(tmp_path, mon
     smoothness._solved("prm", problems, keys, same, cfg, tmp_path, 1 << 30, None)
     assert calls == ["rrt", "rrt", "prm"]
     # the same keys and settings but problems made otherwise (the code changed): solved again
-    moved = types.SimpleNamespace(**{**vars(problems), "target": problems.target + np.float32(0.01)})
+    moved = problems._replace(target=problems.target + np.float32(0.01))
     smoothness._solved("rrt", moved, keys, same, cfg, tmp_path, 1 << 30, None)
-    assert calls == ["rrt", "rrt", "prm", "rrt"]
+    assert calls == ["rrt", "rrt", "prm", "rrt"] and len(solved_starts[-1]) == 4
+    # one problem of the set made otherwise (a draw that came out another way on another card):
+    # that one alone is solved again, the others' kept paths stay, each in its place
+    start = problems.start.copy()
+    start[2] += np.float32(0.5)
+    one_moved = moved._replace(start=start)
+    out = smoothness._solved("rrt", one_moved, keys, same, cfg, tmp_path, 1 << 30, None)
+    assert calls[-1] == "rrt" and len(calls) == 5
+    np.testing.assert_array_equal(solved_starts[-1], start[2:3])
+    np.testing.assert_allclose(out["jd"], start.sum(axis=1), rtol=1e-6)
+    kept = smoothness._solved("rrt", one_moved, keys, same, cfg, tmp_path, 1 << 30, None)  # now all kept
+    assert len(calls) == 5 and np.array_equal(kept["jd"], out["jd"])
