@@ -235,8 +235,7 @@ def make_executor(env, act, payload=None):
             problems["payload"] = jnp.broadcast_to(jnp.asarray(payload, jnp.float32), (primitive.shape[0], 3))
         keys = jax.random.split(jax.random.PRNGKey(0), primitive.shape[0])
         state = jax.vmap(env.reset_to)(problems, keys)
-        trace = lambda s: s.pipeline_state.qpos[:, :3]  # noqa: E731
-        _, poses = episodes.run(env, lambda obs, _: act(obs), state, keys[0], env.episode_length, trace)
+        _, poses = episodes.run(env, lambda obs, _: act(obs), state, keys[0], env.episode_length, env.poses)
         return poses[:, -1], poses
 
     jitted = jax.jit(run)

@@ -60,8 +60,7 @@ def table(env, act: Callable, runs: int, seed: int, payload=None) -> dict:
 
     def run(problems, keys, act):
         state = jax.vmap(env.reset_to)(problems, keys)
-        trace = lambda s: s.pipeline_state.qpos[:, :3]  # noqa: E731
-        return episodes.run(env, lambda obs, _: act(obs), state, keys[0], env.episode_length, trace)
+        return episodes.run(env, lambda obs, _: act(obs), state, keys[0], env.episode_length, env.poses)
 
     m, poses = jax.device_get(jax.jit(run)(problems, keys, episodes.as_argument(act)))
     swing = excursion(np.asarray(poses), np.asarray(problems["start"]), np.asarray(problems["goal"]))

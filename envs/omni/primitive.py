@@ -187,6 +187,12 @@ class OmniPrimitive(Task):
     def dt(self) -> float:
         return self.config.ctrl_dt
 
+    @staticmethod
+    def poses(state: State) -> jax.Array:
+        """The bases' poses (x m, y m, yaw rad) [B, 3] of the batched `state`: what an episode's trace
+        records (`episodes.run(..., trace=env.poses)`)."""
+        return state.pipeline_state.qpos[:, :3]
+
     def problem(self, primitive: jax.Array, key: jax.Array) -> dict:
         """Primitive `primitive` (index into PRIMITIVES) from the origin, the start offset by U(-n, n) of
         `start_noise` in x, y and yaw (drawn from `key`); the goal is the nominal displacement."""
