@@ -70,11 +70,10 @@ def physics_motion(office, args, tally: Counter, runs: int):
     mover = navigation.cell_mover(
         office.map, lib.env, lib.act, grid_vi.GridConfig(), batch, args.max_primitives, office.radius, args.noise
     )
-    calls = iter(range(1 << 30))
-
-    def motion(edges):
+    def motion(edges, call: int):
+        """`call`: this motion's how-manyth call (from 0), its draws' seed: a replayed call skips none."""
         tick = time.perf_counter()
-        rng = np.random.default_rng([12345, next(calls)])  # a call's own draws: a replayed call skips none
+        rng = np.random.default_rng([12345, call])
         count, outcome = mover([office.cell(e[0]) for e in edges], [office.cell(e[2]) for e in edges], rng)
         tally["motion_seconds"] += time.perf_counter() - tick
         tally.update(outcome.tolist())
@@ -118,7 +117,9 @@ class Journal:
         tmp.replace(self.path)
 
     def wrap(self, motion, tally: Counter):
-        """`motion` answered from the journal where it can, journaling what it drives."""
+        """`motion(edges, call)` answered from the journal where it can, journaling what it drives;
+        `call` counts this wrapped motion's calls (the journal's count less those before the wrap)."""
+        first = self.calls
 
         def journaled(edges):
             k, key = self.calls, [[str(x) for x in e] for e in edges]
@@ -133,7 +134,7 @@ class Journal:
                 self.entries = self.entries[:k]
                 self._rewrite()
             before = dict(tally)
-            seconds = np.asarray(motion(edges), float)
+            seconds = np.asarray(motion(edges, k - first), float)
             delta = {n: v - before.get(n, 0) for n, v in tally.items() if v != before.get(n, 0)}
             self.entries.append({"edges": key, "seconds": seconds.tolist(), "tally": delta})
             with self.path.open("a") as f:
