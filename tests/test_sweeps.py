@@ -251,7 +251,8 @@ def test_the_shipped_tables_load_and_group_as_their_comments_say(tmp_path):
         ("safety", "cpu"): (12, 1),  # both rows' six scenes: one program (the same networks)
         ("safety", "smoke"): (8, 2),
         ("smoothness", "gpu"): (144, 4),  # one per algorithm
-        ("smoothness", "cpu"): (30, 5),  # SAC on 20 rows and its shaped 0.1 rows (their budget), the others on two
+        # SAC on its 12 rows at 0.1 and 0.2, its 8 at 1.0 and its shaped 0.1 rows (their budgets), the others on two
+        ("smoothness", "cpu"): (30, 6),
         ("smoothness", "smoke"): (2, 1),
         ("primitives", "gpu"): (9, 3),
         ("primitives", "cpu"): (3, 3),  # SAC on the three rows, a program each (their models differ)
