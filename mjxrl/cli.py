@@ -268,6 +268,12 @@ def own_process(main: Callable[[], int]) -> int:
     return main()
 
 
+def is_own_process() -> bool:
+    """Whether the running command is the process's own (`own_process`), not one a test calls: such
+    a command may still set what JAX reads as it starts (`runtime.split_cpu`)."""
+    return _OWN_PROCESS["on"]
+
+
 def _terminate(signum, frame):  # a scheduler's SIGTERM is handled as Ctrl-C, its status kept
     _STOPPED_BY["status"] = 143
     raise KeyboardInterrupt

@@ -58,13 +58,17 @@ class ReproduceArgs:
     out: Path = Path("outputs/tables")  # the table's JSON, markdown and figure (benchmarks/results: the shipped)
     overwrite: bool = False  # replace a table JSON in `out` that is not this table's own (a continuation is)
     plan: bool = False  # print the table's programs, env steps and predicted times, and run nothing
-    devices: str = "1"  # each program over a mesh of devices: "all" (every process' too) or a count
+    # each program over a mesh of devices; auto: the scale's `host_devices` on one process without a GPU
+    # (the CPU split into that many single-threaded devices, `runtime.split_cpu`), else 1
+    devices: str = "auto"  # auto | all (every process' too) | a count: each program over a mesh of devices
 
     def __post_init__(self):
         if self.scale not in SCALES:
             raise ValueError(f"scale must be one of {', '.join(SCALES)}, got {self.scale!r}")
         if self.time_limit is not None and self.time_limit <= 0:
             raise ValueError(f"time_limit must be > 0 seconds, got {self.time_limit}")
+        if self.devices not in ("auto", "all") and not (self.devices.isdigit() and int(self.devices) >= 1):
+            raise ValueError(f"devices must be auto, all or a positive count, got {self.devices!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -143,6 +147,10 @@ def _check_table(table: dict, path: Path) -> None:
             ok = _words(scale["rows"]) or isinstance(scale["rows"], dict)
             need(ok, f"scales.{name}.rows", "a list of the table's row names, or a mapping of rows", scale["rows"])
         need("evaluate" not in scale, f"scales.{name}", "without 'evaluate' (now 'protocol')", scale)
+        if "host_devices" in scale:
+            value = scale["host_devices"]
+            ok = isinstance(value, int) and not isinstance(value, bool) and value >= 1
+            need(ok, f"scales.{name}.host_devices", "a positive integer (host devices on a CPU)", value)
         if "protocol" in scale:
             need(
                 isinstance(scale["protocol"], dict),
@@ -156,6 +164,22 @@ def _check_table(table: dict, path: Path) -> None:
         algo_rows = scale.get("algo_rows", {})
         ok = isinstance(algo_rows, dict) and all(_words(v) for v in algo_rows.values())
         need(ok, f"scales.{name}.algo_rows", "a mapping of algorithms to lists of row names", algo_rows)
+
+
+def host_devices(table: dict, scale: str) -> int:
+    """The host devices the table's `scale` runs its programs over on a machine without a GPU (its
+    `host_devices`, 1 where it names none or the scale is not the table's)."""
+    return int((table["scales"].get(scale) or {}).get("host_devices", 1))
+
+
+def resolve_devices(table: dict, scale: str, devices: str) -> str:
+    """`devices` as the cells' `devices=` setting: "auto" is the scale's `host_devices` on one process
+    of a machine without a GPU, as many as this process has (`runtime.split_cpu` made them), else 1."""
+    if devices != "auto":
+        return devices
+    if not runtime.cpu_only() or jax.process_count() > 1:
+        return "1"
+    return str(max(1, min(host_devices(table, scale), jax.local_device_count())))
 
 
 def cells(table: dict, name: str, scale: str, root: Path, only: tuple[str, ...] = (), devices: str = "1") -> list[Cell]:
@@ -478,7 +502,7 @@ class Table:
         """The table file read and checked, its cells' configs loaded and every program built once."""
         spec = load_table(args.table)
         name = spec.get("name", Path(args.table).stem)
-        todo = cells(spec, name, args.scale, args.runs, args.rows, args.devices)
+        todo = cells(spec, name, args.scale, args.runs, args.rows, resolve_devices(spec, args.scale, args.devices))
         settings = spec["scales"][args.scale].get("protocol", {})
         sizes = protocol_sizes(name, args.scale, settings, {c.env for c in todo})
         path = Path(args.out) / f"{_file_name(name, args.scale)}.json"
@@ -488,7 +512,11 @@ class Table:
         return cls(args, console, spec, name, todo, settings, sizes, planners, built, previous, evaluated)
 
     def plan_text(self) -> str:
-        return f"table {self.name} ({self.args.scale}): " + "\n".join(plan_lines(self.todo, self.built, self.previous))
+        devices = self.todo[0].cfg.run.devices if self.todo else "1"
+        over = "" if devices == "1" else f", each program over {devices} devices"
+        return f"table {self.name} ({self.args.scale}{over}): " + "\n".join(
+            plan_lines(self.todo, self.built, self.previous)
+        )
 
     def start(self) -> None:
         """The output checked, the record begun, the cells an earlier call evaluated read back."""

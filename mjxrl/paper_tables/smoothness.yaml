@@ -35,7 +35,9 @@ scales:
                                   # rows and the same with our progress shaping, `_shaped`), 32 arms and
                                   # batches of 128 (half the cost of an update of 256, found one cell at a
                                   # time), 250 k steps a cell, the 1.0 rows 350 k and the shaped 0.1 rows
-                                  # 64 arms and 500 k (three programs); PPO, TD3 and DDPG at const 0.2
+                                  # 64 arms and 500 k (three programs); PPO, TD3 and DDPG at const 0.2;
+                                  # each program over two single-threaded host devices (1.7x a step)
+    host_devices: 2
     train: [network=thesis, eval_episodes=64]
     algo_train:
       ppo: [algo.num_envs=64, algo.total_steps=1500000, algo.num_chunks=15]
