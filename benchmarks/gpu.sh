@@ -179,11 +179,11 @@ part_speed() {  # train_throughput writes its JSON after each trainer
   publish train_throughput.json
 }
 part_compile() {
-  step 170 python benchmarks/compile_profile.py "${profile[@]}" --out "$results" --name compile_profile --overwrite
+  step 260 python benchmarks/compile_profile.py "${profile[@]}" --out "$results" --name compile_profile --overwrite
   publish compile_profile.json
   step 240 python benchmarks/planners_vs_ompl.py "${planners[@]}" --out "$results" --name planners --overwrite
   publish planners.json
-  step 40 python benchmarks/collision_throughput.py "${collisions[@]}" --out "$results" --name collision_throughput --overwrite
+  step 75 python benchmarks/collision_throughput.py "${collisions[@]}" --out "$results" --name collision_throughput --overwrite
   publish collision_throughput.json
   step 90 python benchmarks/grid_vi.py "${grid[@]}" --out "$results" --overwrite
   publish grid_vi.json
