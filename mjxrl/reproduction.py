@@ -58,8 +58,9 @@ class ReproduceArgs:
     out: Path = Path("outputs/tables")  # the table's JSON, markdown and figure (benchmarks/results: the shipped)
     overwrite: bool = False  # replace a table JSON in `out` that is not this table's own (a continuation is)
     plan: bool = False  # print the table's programs, env steps and predicted times, and run nothing
-    # each program over a mesh of devices; auto: the scale's `host_devices` on one process without a GPU
-    # (the CPU split into that many single-threaded devices, `runtime.split_cpu`), else 1
+    # each program over a mesh of devices; auto: all over several processes, the scale's `host_devices`
+    # on one process without a GPU (the CPU split into that many single-threaded devices,
+    # `runtime.split_cpu`), else 1
     devices: str = "auto"  # auto | all (every process' too) | a count: each program over a mesh of devices
 
     def __post_init__(self):
@@ -164,6 +165,9 @@ def _check_table(table: dict, path: Path) -> None:
         algo_rows = scale.get("algo_rows", {})
         ok = isinstance(algo_rows, dict) and all(_words(v) for v in algo_rows.values())
         need(ok, f"scales.{name}.algo_rows", "a mapping of algorithms to lists of row names", algo_rows)
+        row_envs = scale.get("row_envs", {})
+        ok = isinstance(row_envs, dict) and all(_words(v) for v in row_envs.values())
+        need(ok, f"scales.{name}.row_envs", "a mapping of row names to lists of envs", row_envs)
 
 
 def host_devices(table: dict, scale: str) -> int:
@@ -173,11 +177,14 @@ def host_devices(table: dict, scale: str) -> int:
 
 
 def resolve_devices(table: dict, scale: str, devices: str) -> str:
-    """`devices` as the cells' `devices=` setting: "auto" is the scale's `host_devices` on one process
-    of a machine without a GPU, as many as this process has (`runtime.split_cpu` made them), else 1."""
+    """`devices` as the cells' `devices=` setting: "auto" is every device over several processes (what
+    such a run must use), the scale's `host_devices` on one process of a machine without a GPU (as many
+    as this process has: `runtime.split_cpu` made them), else 1."""
     if devices != "auto":
         return devices
-    if not runtime.cpu_only() or jax.process_count() > 1:
+    if jax.process_count() > 1:
+        return "all"
+    if not runtime.cpu_only():
         return "1"
     return str(max(1, min(host_devices(table, scale), jax.local_device_count())))
 
@@ -206,10 +213,16 @@ def cells(table: dict, name: str, scale: str, root: Path, only: tuple[str, ...] 
         bad = [algo] if algo not in algos else [r for r in named if r not in scale_rows]
         if bad:
             raise UsageError(f"table {name}, scale {scale}: algo_rows names {bad[0]!r}, not one of its algos or rows")
+    row_envs = s.get("row_envs", {})  # a row trained in some envs only
+    for row, named in row_envs.items():
+        bad = [row] if row not in scale_rows else [e for e in named if e not in envs]
+        if bad:
+            raise UsageError(f"table {name}, scale {scale}: row_envs names {bad[0]!r}, not one of its rows or envs")
     out = []
     for env in envs:
         for algo in algos:
-            for row in [r for r in rows if algo not in algo_rows or r in algo_rows[algo]]:
+            named = [r for r in rows if algo not in algo_rows or r in algo_rows[algo]]
+            for row in [r for r in named if r not in row_envs or env in row_envs[r]]:
                 for seed in seeds:
                     run_dir = Path(root) / name / scale / env / algo / row / f"seed{seed}"
                     per_algo = s.get("algo_train", {}).get(algo, [])

@@ -242,6 +242,29 @@ def test_algo_rows_trains_an_algorithm_on_the_rows_it_names_and_refuses_others(t
         reproduction.load_table(str(path))
 
 
+def test_row_envs_trains_a_row_in_the_envs_it_names_and_refuses_others(tmp_path):
+    from mjxrl import reproduction
+    from mjxrl.errors import UsageError
+
+    table = yaml.safe_load(TABLE.format(train="algo.num_envs=4"))
+    table["envs"] = ["panda", "panda_pole"]
+    table["scales"]["smoke"]["row_envs"] = {"other": ["panda_pole"]}
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(table))
+    assert reproduction.load_table(str(path)) == table
+    cells = reproduction.cells(table, "tiny", "smoke", tmp_path)
+    assert [(c.env, c.row) for c in cells] == [("panda", "ours"), ("panda_pole", "ours"), ("panda_pole", "other")]
+    assert cells[2].cfg.env.reward == "cartes" and cells[2].cfg.env_name == "panda_pole"
+    for bad, named in (({"nope": ["panda"]}, "'nope'"), ({"other": ["panda_wall"]}, "'panda_wall'")):
+        table["scales"]["smoke"]["row_envs"] = bad
+        with pytest.raises(UsageError, match=f"row_envs names {named}, not one of its rows or envs"):
+            reproduction.cells(table, "tiny", "smoke", tmp_path)
+    table["scales"]["smoke"]["row_envs"] = {"other": "panda_pole"}
+    path.write_text(yaml.safe_dump(table))
+    with pytest.raises(UsageError, match="scales.smoke.row_envs must be a mapping of row names to lists of envs"):
+        reproduction.load_table(str(path))
+
+
 def test_the_shipped_tables_load_and_group_as_their_comments_say(tmp_path):
     """(cells, programs) of every shipped table at every scale: a change that splits a program shows."""
     from mjxrl import reproduction
@@ -324,6 +347,35 @@ def test_plan_true_prints_the_programs_and_runs_nothing(tmp_path, capsys):
     assert not (tmp_path / "runs").exists() and not (tmp_path / "out").exists()
 
 
+def test_a_scale_of_host_devices_splits_the_cpu_of_its_own_process_and_devices_1_keeps_one(tmp_path):
+    """`host_devices: 2` in a scale: `python -m mjxrl.reproduce` (its process' own command) starts JAX on
+    two host devices and lays each program over them; `devices=1` keeps one; a call from a test (this
+    process, JAX started) resolves `auto` to the devices it has."""
+    import os
+    import subprocess
+    import sys
+
+    table = yaml.safe_load((reproduction.TABLES / "smoothness.yaml").read_text())
+    assert table["scales"]["cpu"]["host_devices"] == 2 and "host_devices" not in table["scales"]["gpu"]
+    table["scales"]["smoke"]["host_devices"] = 2
+    path = tmp_path / "split.yaml"
+    path.write_text(yaml.safe_dump(table))
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}  # as a fresh process would start
+
+    def first_line(*extra):
+        argv = [sys.executable, "-m", "mjxrl.reproduce", f"table={path}", "scale=smoke", "plan=true", *extra]
+        done = subprocess.run(argv + [f"runs={tmp_path / 'runs'}"], capture_output=True, text=True, env=env)
+        assert done.returncode == 0, done.stderr
+        return done.stdout.splitlines()[0]
+
+    assert first_line() == "table split (smoke, each program over 2 devices): 2 cells in 1 program(s):"
+    assert first_line("devices=1") == "table split (smoke): 2 cells in 1 program(s):"
+    assert reproduction.resolve_devices(table, "smoke", "auto") == str(min(2, jax.local_device_count()))
+    assert reproduction.resolve_devices(table, "gpu", "auto") == "1"
+    assert reproduction.resolve_devices(table, "smoke", "3") == "3"
+    assert reproduction.host_devices(table, "nope") == 1
+
+
 @pytest.mark.parametrize(
     "where, value",
     [
@@ -340,6 +392,8 @@ def test_plan_true_prints_the_programs_and_runs_nothing(tmp_path, capsys):
         (("scales", "cpu", "rows"), 3),
         (("scales", "cpu", "protocol"), [100]),
         (("scales", "cpu", "algo_train"), {"sac": "algo.num_envs=8"}),
+        (("scales", "cpu", "host_devices"), 0),
+        (("scales", "cpu", "host_devices"), "two"),
     ],
 )
 def test_a_table_file_entry_of_the_wrong_type_is_one_line_naming_it(tmp_path, where, value, capsys):
