@@ -27,8 +27,9 @@ def test_capsules_follow_mujoco_kinematics(mj):
     """Capsule end points from our kinematics equal MuJoCo's geom frames of the same MJCF."""
     model, data = mj
     names = [c[4] for c in C.robot_capsules()]
-    ends = jax.jit(jax.vmap(C.capsule_ends))(random_q(20))
-    for q, ours in zip(random_q(20, np.random.default_rng(7)), np.asarray(ends), strict=True):
+    qs = random_q(20, np.random.default_rng(7))  # its own draws: the module's RNG moves with test order
+    ends = jax.jit(jax.vmap(C.capsule_ends))(qs)
+    for q, ours in zip(qs, np.asarray(ends), strict=True):
         data.qpos[:] = q
         mujoco.mj_kinematics(model, data)
         for c, name in enumerate(names):
