@@ -162,12 +162,11 @@ def _check_table(table: dict, path: Path) -> None:
         per_algo = scale.get("algo_train", {})
         ok = isinstance(per_algo, dict) and all(_words(v) for v in per_algo.values())
         need(ok, f"scales.{name}.algo_train", "a mapping of algorithms to lists of key=value words", per_algo)
-        algo_rows = scale.get("algo_rows", {})
-        ok = isinstance(algo_rows, dict) and all(_words(v) for v in algo_rows.values())
-        need(ok, f"scales.{name}.algo_rows", "a mapping of algorithms to lists of row names", algo_rows)
-        row_envs = scale.get("row_envs", {})
-        ok = isinstance(row_envs, dict) and all(_words(v) for v in row_envs.values())
-        need(ok, f"scales.{name}.row_envs", "a mapping of row names to lists of envs", row_envs)
+        restrictions = (("algo_rows", "algorithms to lists of row names"), ("row_envs", "row names to lists of envs"))
+        for key, what in restrictions:
+            given = scale.get(key, {})
+            ok = isinstance(given, dict) and all(_words(v) for v in given.values())
+            need(ok, f"scales.{name}.{key}", f"a mapping of {what}", given)
 
 
 def host_devices(table: dict, scale: str) -> int:
@@ -208,16 +207,17 @@ def cells(table: dict, name: str, scale: str, root: Path, only: tuple[str, ...] 
     if unknown:
         raise UsageError(f"table {name} ({scale}) has no row {unknown[0]!r}; its rows: {', '.join(rows)}")
     rows = {r: v for r, v in rows.items() if not only or r in only}
-    algo_rows = s.get("algo_rows", {})  # an algorithm trained on some rows only
-    for algo, named in algo_rows.items():
-        bad = [algo] if algo not in algos else [r for r in named if r not in scale_rows]
-        if bad:
-            raise UsageError(f"table {name}, scale {scale}: algo_rows names {bad[0]!r}, not one of its algos or rows")
-    row_envs = s.get("row_envs", {})  # a row trained in some envs only
-    for row, named in row_envs.items():
-        bad = [row] if row not in scale_rows else [e for e in named if e not in envs]
-        if bad:
-            raise UsageError(f"table {name}, scale {scale}: row_envs names {bad[0]!r}, not one of its rows or envs")
+
+    def restriction(key: str, keys: list, values: list, what: str) -> dict:  # {key: the values it trains on}
+        given = s.get(key, {})
+        for k, named in given.items():
+            bad = [k] if k not in keys else [v for v in named if v not in values]
+            if bad:
+                raise UsageError(f"table {name}, scale {scale}: {key} names {bad[0]!r}, not one of its {what}")
+        return given
+
+    algo_rows = restriction("algo_rows", algos, scale_rows, "algos or rows")  # an algorithm on some rows only
+    row_envs = restriction("row_envs", scale_rows, envs, "rows or envs")  # a row in some envs only
     out = []
     for env in envs:
         for algo in algos:

@@ -219,50 +219,49 @@ def test_reproduce_refuses_bad_input_in_one_line(tmp_path, capsys):
     assert err == ["error: table primitives (gpu) has no row 'heavy'; its rows: no_payload, payload, conditioned"], err
 
 
-def test_algo_rows_trains_an_algorithm_on_the_rows_it_names_and_refuses_others(tmp_path):
-    from mjxrl import reproduction
-    from mjxrl.errors import UsageError
-
-    table = yaml.safe_load(TABLE.format(train="algo.num_envs=4"))
-    table["algos"] = ["sac", "td3"]
-    table["scales"]["smoke"]["algo_rows"] = {"td3": ["other"]}
+def _restricted(tmp_path, key: str, given: dict, table: dict) -> list:
+    """The cells of `table` with `scales.smoke.<key>` = `given`, after the file reads back as written."""
+    table["scales"]["smoke"][key] = given
     path = tmp_path / "tiny.yaml"
     path.write_text(yaml.safe_dump(table))
     assert reproduction.load_table(str(path)) == table
-    cells = reproduction.cells(table, "tiny", "smoke", tmp_path)
+    return reproduction.cells(table, "tiny", "smoke", tmp_path)
+
+
+def _refused(tmp_path, key: str, table: dict, bad: tuple, names: str, wrong_type, mapping: str) -> None:
+    """Each of `bad` (a value of `key`, the name its error quotes) refused by `cells`, and a wrong type by
+    `load_table`."""
+    from mjxrl.errors import UsageError
+
+    for value, named in bad:
+        table["scales"]["smoke"][key] = value
+        with pytest.raises(UsageError, match=f"{key} names {named}, not one of its {names}"):
+            reproduction.cells(table, "tiny", "smoke", tmp_path)
+    table["scales"]["smoke"][key] = wrong_type
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(table))
+    with pytest.raises(UsageError, match=f"scales.smoke.{key} must be a mapping of {mapping}"):
+        reproduction.load_table(str(path))
+
+
+def test_algo_rows_trains_an_algorithm_on_the_rows_it_names_and_refuses_others(tmp_path):
+    table = yaml.safe_load(TABLE.format(train="algo.num_envs=4"))
+    table["algos"] = ["sac", "td3"]
+    cells = _restricted(tmp_path, "algo_rows", {"td3": ["other"]}, table)
     assert [(c.algo, c.row) for c in cells] == [("sac", "ours"), ("sac", "other"), ("td3", "other")]
     assert cells[2].cfg.env.reward == "cartes"
-    for bad, named in (({"ppo": ["ours"]}, "'ppo'"), ({"td3": ["nope"]}, "'nope'")):
-        table["scales"]["smoke"]["algo_rows"] = bad
-        with pytest.raises(UsageError, match=f"algo_rows names {named}, not one of its algos or rows"):
-            reproduction.cells(table, "tiny", "smoke", tmp_path)
-    table["scales"]["smoke"]["algo_rows"] = {"td3": "other"}
-    path.write_text(yaml.safe_dump(table))
-    with pytest.raises(UsageError, match="scales.smoke.algo_rows must be a mapping of algorithms to lists of row"):
-        reproduction.load_table(str(path))
+    bad = (({"ppo": ["ours"]}, "'ppo'"), ({"td3": ["nope"]}, "'nope'"))
+    _refused(tmp_path, "algo_rows", table, bad, "algos or rows", {"td3": "other"}, "algorithms to lists of row")
 
 
 def test_row_envs_trains_a_row_in_the_envs_it_names_and_refuses_others(tmp_path):
-    from mjxrl import reproduction
-    from mjxrl.errors import UsageError
-
     table = yaml.safe_load(TABLE.format(train="algo.num_envs=4"))
     table["envs"] = ["panda", "panda_pole"]
-    table["scales"]["smoke"]["row_envs"] = {"other": ["panda_pole"]}
-    path = tmp_path / "tiny.yaml"
-    path.write_text(yaml.safe_dump(table))
-    assert reproduction.load_table(str(path)) == table
-    cells = reproduction.cells(table, "tiny", "smoke", tmp_path)
+    cells = _restricted(tmp_path, "row_envs", {"other": ["panda_pole"]}, table)
     assert [(c.env, c.row) for c in cells] == [("panda", "ours"), ("panda_pole", "ours"), ("panda_pole", "other")]
     assert cells[2].cfg.env.reward == "cartes" and cells[2].cfg.env_name == "panda_pole"
-    for bad, named in (({"nope": ["panda"]}, "'nope'"), ({"other": ["panda_wall"]}, "'panda_wall'")):
-        table["scales"]["smoke"]["row_envs"] = bad
-        with pytest.raises(UsageError, match=f"row_envs names {named}, not one of its rows or envs"):
-            reproduction.cells(table, "tiny", "smoke", tmp_path)
-    table["scales"]["smoke"]["row_envs"] = {"other": "panda_pole"}
-    path.write_text(yaml.safe_dump(table))
-    with pytest.raises(UsageError, match="scales.smoke.row_envs must be a mapping of row names to lists of envs"):
-        reproduction.load_table(str(path))
+    bad = (({"nope": ["panda"]}, "'nope'"), ({"other": ["panda_wall"]}, "'panda_wall'"))
+    _refused(tmp_path, "row_envs", table, bad, "rows or envs", {"other": "panda_pole"}, "row names to lists of envs")
 
 
 def test_the_shipped_tables_load_and_group_as_their_comments_say(tmp_path):
